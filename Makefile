@@ -1,0 +1,42 @@
+# scout: `make demo` runs the main job on the built-in dataset, `make test` runs the tests.
+# Both set everything up first; a second `make setup` takes seconds (stamp file below).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.scout-installed
+export PYOPENGL_PLATFORM := egl
+export DO_NOT_TRACK := 1
+export PREFECT_SERVER_ANALYTICS_ENABLED := false
+
+.PHONY: setup system-deps demo test bench clean
+
+setup: system-deps $(STAMP)
+
+# pyrender renders offscreen through EGL; Mesa provides it on the CPU (and a GPU driver where there is one).
+system-deps:
+	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ldconfig -p | grep -q 'libEGL_mesa.so.0'; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    echo "installing EGL/Mesa (libegl1 libegl-mesa0 libgl1-mesa-dri libgles2) with apt-get"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 >/dev/null; \
+	  else \
+	    echo "scout needs EGL (Mesa) for offscreen rendering: install libegl1 libegl-mesa0 libgl1-mesa-dri (as root) and rerun"; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q -U pip
+	$(BIN)/python -m pip install -q -e .
+	@touch $(STAMP)
+
+demo: setup
+	$(BIN)/scout demo
+
+test: setup
+	$(BIN)/python -m pytest
+
+bench: setup
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b --quick || exit 1; done
+
+clean:
+	rm -rf scout-data .pytest_cache

@@ -1,0 +1,198 @@
+"""The `scout` command line: one entry point for every stage, with --help everywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+app = typer.Typer(help="scout: which 3D reconstruction model should a robot run on this image, under these costs?",
+                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+datasets_app = typer.Typer(help="Add and list ground-truth datasets.", no_args_is_help=True)
+show_app = typer.Typer(help="Show stored items (views, reconstructions).", no_args_is_help=True)
+app.add_typer(datasets_app, name="datasets")
+app.add_typer(show_app, name="show")
+console = Console()
+err = Console(stderr=True)
+
+
+class State:
+    data_dir: Path = Path("scout-data")
+
+
+@app.callback()
+def main(data_dir: Optional[Path] = typer.Option(
+        None, "--data-dir", envvar="SCOUT_DATA_DIR", help="Data directory (warehouse.duckdb + artifacts/).")) -> None:
+    State.data_dir = (data_dir or Path("scout-data")).resolve()
+    from flows.runtime import configure_environment
+    configure_environment(State.data_dir)
+
+
+def warehouse(read_only: bool = False):
+    from warehouse import Warehouse
+    return Warehouse(State.data_dir, read_only=read_only)
+
+
+def fail(message: str, code: int = 2) -> None:
+    err.print(f"[red]error:[/red] {message}")
+    raise typer.Exit(code)
+
+
+def split_list(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def print_table(table, title: str | None = None) -> None:
+    out = Table(title=title)
+    for name in table.column_names:
+        out.add_column(name)
+    for row in table.to_pylist():
+        out.add_row(*["" if v is None else str(v) for v in row.values()])
+    console.print(out)
+
+
+@app.command()
+def init() -> None:
+    """Create the data directory and an up-to-date warehouse."""
+    wh = warehouse()
+    console.print(f"warehouse {wh.path} at schema version {wh.schema_version()}")
+
+
+@datasets_app.command("add")
+def datasets_add(
+    source: str = typer.Argument(..., help="builtin | ycb-pip | gso | ycb | bigbird | folder"),
+    path: Optional[Path] = typer.Argument(None, help="Root folder of the dataset (not for builtin, ycb-pip)."),
+    name: Optional[str] = typer.Option(None, help="Dataset name (default: the source name)."),
+    objects: Optional[int] = typer.Option(None, "--objects", help="builtin: how many objects (default 24)."),
+    seed: int = typer.Option(0, help="builtin: generator seed."),
+    limit: Optional[int] = typer.Option(None, help="Read at most this many objects."),
+) -> None:
+    """Read a dataset source into the warehouse (invalid objects are recorded with the reason)."""
+    from flows.catalog import add_dataset
+    from scout.errors import ScoutError
+    try:
+        summary = add_dataset(warehouse(), source, path, name, objects, seed, limit)
+    except (ScoutError, ValueError) as exc:
+        fail(str(exc))
+    console.print(f"dataset {summary['dataset']}: {summary['objects']} objects read, {summary['added']} new,"
+                  f" {len(summary['invalid'])} invalid")
+    for line in summary["invalid"]:
+        console.print(f"  [yellow]invalid[/yellow] {line}")
+
+
+@datasets_app.command("list")
+def datasets_list() -> None:
+    """List datasets with their object counts."""
+    print_table(warehouse(read_only=True).query(
+        "SELECT d.dataset, d.source, d.root_uri, count(o.object_id) AS objects FROM datasets d"
+        " LEFT JOIN objects o USING (dataset) GROUP BY ALL ORDER BY d.dataset"))
+
+
+@app.command()
+def generate(
+    protocol: str = typer.Option("gso15", help="Comma-separated protocols: gso15, ycb13, custom:E@A;E@A."),
+    lighting: str = typer.Option("flash,surround", help="Comma-separated lighting rigs."),
+    dataset: Optional[str] = typer.Option(None, help="Only this dataset."),
+    limit: Optional[int] = typer.Option(None, help="At most this many objects."),
+    size: int = typer.Option(256, help="Image width and height in pixels."),
+    dask_address: Optional[str] = typer.Option(None, help="tcp://host:port of a Dask scheduler."),
+    workers: int = typer.Option(2, help="Local Dask worker processes when no --dask-address."),
+) -> None:
+    """Render every missing view (ANTI JOIN against the warehouse), fanned out per object on Dask."""
+    from flows.generate import generate_flow, plan_generate
+    from flows.run import run_flow
+    from scout.errors import ScoutError
+    protocols, lightings = split_list(protocol), split_list(lighting)
+    wh = warehouse()
+    try:
+        plan = plan_generate(wh, dataset, protocols, lightings, size, size, limit=limit)
+    except ScoutError as exc:
+        fail(str(exc))
+    if not plan:
+        console.print("generate: up to date (0 views missing)")
+        return
+    console.print(f"generate: {sum(len(c) for _, c in plan)} views missing on {len(plan)} objects")
+    summary = run_flow(generate_flow, State.data_dir, dask_address, workers, protocols=protocols,
+                       lightings=lightings, dataset=dataset, width=size, height=size, limit=limit)
+    report_summary(summary)
+
+
+def report_summary(summary: dict) -> None:
+    console.print(f"{summary['stage']}: {summary['computed']} rows added, {summary.get('failed', 0)} failed"
+                  f" in {summary['seconds']} s")
+    for line in summary.get("failures", []):
+        console.print(f"  [red]failed[/red] {line}")
+    if summary.get("failures"):
+        raise typer.Exit(1)
+
+
+@app.command()
+def status() -> None:
+    """Counts per stage and dataset, and invalid objects with the reason."""
+    wh = warehouse(read_only=True)
+    print_table(wh.query("SELECT * FROM stage_counts"), "stage counts")
+    invalid = wh.query("SELECT * FROM invalid_objects")
+    if invalid.num_rows:
+        print_table(invalid, "invalid objects")
+
+
+@app.command()
+def sql(query: str = typer.Argument(..., help="A SQL query (read-only)."),
+        format: str = typer.Option("table", "--format", help="table | csv | json")) -> None:
+    """Run a read-only SQL query against the warehouse."""
+    import duckdb
+    try:
+        result = warehouse(read_only=True).query(query)
+    except duckdb.Error as exc:
+        fail(f"query failed: {exc}")
+    if format == "table":
+        print_table(result)
+    elif format == "csv":
+        import pyarrow.csv as pacsv
+        pacsv.write_csv(result, sys.stdout.buffer)
+    elif format == "json":
+        sys.stdout.write(json.dumps(result.to_pylist(), default=str, indent=1) + "\n")
+    else:
+        fail(f"unknown --format {format!r}: use table, csv or json")
+
+
+@show_app.command("view")
+def show_view(view_id: str = typer.Argument(..., help="A view_id from the views table."),
+              out: Path = typer.Option(Path("."), help="Folder to write the images into.")) -> None:
+    """Write a view's RGB, mask and a depth visualization as PNGs and print their paths."""
+    import numpy as np
+    from PIL import Image
+    from tasks.artifacts import read_npy, read_png
+    rows = warehouse(read_only=True).query("SELECT * FROM views WHERE view_id = ?", [view_id]).to_pylist()
+    if not rows:
+        fail(f"no view {view_id!r}; list some with: scout sql \"SELECT view_id FROM views LIMIT 5\"")
+    row = rows[0]
+    out.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(read_png(row["image_uri"])).save(out / f"{view_id}_rgb.png")
+    paths = [out / f"{view_id}_rgb.png"]
+    if row["mask_uri"]:
+        Image.fromarray(read_png(row["mask_uri"])).save(out / f"{view_id}_mask.png")
+        paths.append(out / f"{view_id}_mask.png")
+    if row["depth_uri"]:
+        depth = read_npy(row["depth_uri"])
+        valid = depth > 0
+        vis = np.zeros(depth.shape, np.uint8)
+        if valid.any():
+            lo, hi = depth[valid].min(), depth[valid].max()
+            vis[valid] = (255 * (1 - (depth[valid] - lo) / max(hi - lo, 1e-9))).astype(np.uint8)
+        Image.fromarray(vis).save(out / f"{view_id}_depth.png")
+        paths.append(out / f"{view_id}_depth.png")
+    for p in paths:
+        console.print(str(p.resolve()))
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,16 @@
+"""Run a flow once: one Prefect API for the run and a Dask task runner (local cluster or --dask-address)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+from flows.runtime import configure_environment, dask_task_runner, prefect_api
+
+
+def run_flow(flow_fn: Callable[..., Any], data_dir: Path, dask_address: str | None = None, workers: int = 2,
+             **params: Any) -> Any:
+    configure_environment(data_dir)
+    with prefect_api(data_dir):
+        runner = dask_task_runner(address=dask_address, workers=workers)
+        return flow_fn.with_options(task_runner=runner)(data_dir=str(data_dir), **params)

@@ -1,0 +1,66 @@
+"""How a scout flow run gets its Prefect API and its Dask cluster.
+
+One run uses one Prefect API server: the user's ``PREFECT_API_URL`` if set, otherwise one loopback
+server that scout starts in the flow process and whose URL every Dask worker inherits (Prefect's
+default ephemeral mode would start a server inside every worker process: STACK.md measured 37 s for
+8 trivial tasks that way).
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+OFFLINE_ENV = {
+    "DO_NOT_TRACK": "1",
+    "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
+    "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "120",
+    "PREFECT_LOGGING_LEVEL": "WARNING",
+    "PREFECT_UI_ENABLED": "false",
+    "PYOPENGL_PLATFORM": "egl",
+}
+
+
+def configure_environment(data_dir: Path) -> None:
+    """Offline Prefect settings and a Prefect home inside the data directory (set before importing prefect)."""
+    for key, value in OFFLINE_ENV.items():
+        os.environ.setdefault(key, value)
+    home = data_dir / "prefect"
+    home.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("PREFECT_HOME", str(home))
+    os.environ.setdefault("PREFECT_RESULTS_LOCAL_STORAGE_PATH", str(home / "results"))
+
+
+@contextmanager
+def prefect_api(data_dir: Path) -> Iterator[str]:
+    """Yield the API URL this run uses, starting (and afterwards stopping) a loopback server if needed."""
+    configure_environment(data_dir)
+    if os.environ.get("PREFECT_API_URL"):
+        yield os.environ["PREFECT_API_URL"]
+        return
+    from prefect.server.api.server import SubprocessASGIServer
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    server = SubprocessASGIServer()
+    server.start(timeout=120)
+    os.environ["PREFECT_API_URL"] = server.api_url  # inherited by Dask worker processes started below
+    try:
+        with temporary_settings(updates={PREFECT_API_URL: server.api_url}):
+            yield server.api_url
+    finally:
+        os.environ.pop("PREFECT_API_URL", None)
+        server.stop()
+
+
+def dask_task_runner(address: str | None = None, workers: int = 2, threads_per_worker: int = 1):
+    """A DaskTaskRunner on ``address`` (an existing scheduler) or on a LocalCluster of worker processes."""
+    from prefect_dask import DaskTaskRunner
+
+    if address:
+        return DaskTaskRunner(address=address)
+    return DaskTaskRunner(cluster_kwargs={
+        "n_workers": workers, "threads_per_worker": threads_per_worker, "processes": True,
+        "dashboard_address": None, "host": "127.0.0.1",
+    })

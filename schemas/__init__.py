@@ -1,0 +1,1 @@
+"""The data contract: row models (pydantic) and numbered DuckDB migrations (schemas/migrations/)."""
