@@ -1,0 +1,94 @@
+"""Warehouse: migrations on open, idempotent keyed inserts, parameterized queries, named views."""
+
+from __future__ import annotations
+
+import duckdb
+import pytest
+
+from scout.errors import InvalidInputError
+from warehouse import Warehouse
+from warehouse.connect import migrations
+from warehouse.views import create_wide_view
+
+
+def test_migrations_apply_once_and_are_recorded(data_dir):
+    wh = Warehouse(data_dir)
+    numbers = [n for n, _, _ in migrations()]
+    assert wh.schema_version() == max(numbers)
+    assert [r[0] for r in wh.rows("SELECT version FROM schema_migrations ORDER BY version")] == numbers
+    Warehouse(data_dir)  # reopening applies nothing twice
+    assert wh.rows("SELECT count(*) FROM schema_migrations")[0][0] == len(numbers)
+    tables = {r[0] for r in wh.rows("SELECT table_name FROM information_schema.tables")}
+    assert {"datasets", "objects", "views", "models", "reconstructions", "registrations", "metrics", "scores",
+            "features", "router_runs", "evaluations", "evaluation_curves", "stage_counts", "score_long"} <= tables
+
+
+def test_insert_is_idempotent_by_primary_key(data_dir):
+    wh = Warehouse(data_dir)
+    row = {"dataset": "d1", "source": "builtin", "params": {"seed": 0}}
+    assert wh.insert("datasets", [row]) == 1
+    assert wh.insert("datasets", [row]) == 0
+    assert wh.insert("datasets", [dict(row, source="folder")], on_conflict="update") == 1
+    assert wh.rows("SELECT source, params::VARCHAR FROM datasets") == [("folder", '{"seed": 0}')]
+
+
+def test_insert_refuses_unknown_table_or_column(data_dir):
+    wh = Warehouse(data_dir)
+    with pytest.raises(InvalidInputError, match="unknown warehouse table"):
+        wh.insert("no_such_table", [{"a": 1}])
+    with pytest.raises(InvalidInputError, match="columns the table does not have"):
+        wh.insert("datasets", [{"dataset": "x", "source": "s", "evil": 1}])
+
+
+def test_failed_insert_leaves_table_unchanged(data_dir):
+    wh = Warehouse(data_dir)
+    wh.insert("datasets", [{"dataset": "ok", "source": "builtin"}])
+    with pytest.raises(duckdb.Error):
+        wh.insert("datasets", [{"dataset": "a", "source": "builtin"}, {"dataset": "b", "source": None}])
+    assert wh.rows("SELECT dataset FROM datasets") == [("ok",)]
+
+
+def test_queries_are_parameterized(data_dir):
+    wh = Warehouse(data_dir)
+    wh.insert("datasets", [{"dataset": "x", "source": "builtin"}])
+    hostile = "x' OR 1=1 --"
+    assert wh.rows("SELECT count(*) FROM datasets WHERE dataset = ?", [hostile]) == [(0,)]
+
+
+def test_read_only_needs_an_existing_warehouse(tmp_path):
+    with pytest.raises(Exception, match="scout init"):
+        Warehouse(tmp_path / "nothing", read_only=True)
+
+
+def _score_fixture(wh: Warehouse) -> None:
+    wh.insert("datasets", [{"dataset": "d", "source": "builtin"}])
+    wh.insert("objects", [{"object_id": "o1", "dataset": "d", "name": "can", "category": "Can", "valid": True}])
+    wh.insert("views", [{"view_id": f"v{i}", "object_id": "o1", "protocol": "gso15", "elevation": 35.0 + i,
+                         "azimuth": 30.0, "lighting": "flash", "renderer": "r"} for i in range(2)])
+    wh.insert("models", [{"model": "lathe", "model_version": "1", "kind": "viewpoint_dependent"},
+                         {"model": "scanner", "model_version": "1", "kind": "view_invariant"}])
+    wh.insert("reconstructions", [
+        {"recon_id": "r0", "view_id": "v0", "object_id": "o1", "model": "lathe", "model_version": "1", "status": "ok"},
+        {"recon_id": "r1", "view_id": "v1", "object_id": "o1", "model": "lathe", "model_version": "1", "status": "ok"},
+        {"recon_id": "rs", "view_id": None, "object_id": "o1", "model": "scanner", "model_version": "1",
+         "status": "ok"}])
+    wh.insert("metrics", [{"metric": "dcd", "metric_version": "1", "direction": "lower", "worst_value": 1.0}])
+    wh.insert("scores", [{"recon_id": r, "metric": "dcd", "metric_version": "1", "value": v, "failed": False}
+                         for r, v in (("r0", 0.3), ("r1", 0.4), ("rs", 0.1))])
+
+
+def test_wide_view_has_one_row_per_view_with_view_invariant_scores_repeated(data_dir):
+    wh = Warehouse(data_dir)
+    _score_fixture(wh)
+    with wh.connect() as con:
+        name = create_wide_view(con, "dcd")
+    rows = wh.rows(f"SELECT view_id, lathe, scanner FROM {name} ORDER BY view_id")
+    assert rows == [("v0", 0.3, 0.1), ("v1", 0.4, 0.1)]
+
+
+def test_new_metric_version_replaces_the_old_in_views(data_dir):
+    wh = Warehouse(data_dir)
+    _score_fixture(wh)
+    wh.execute("INSERT INTO metrics (metric, metric_version, direction, worst_value, registered_at)"
+               " VALUES ('dcd', '2', 'lower', 1.0, current_timestamp + INTERVAL 1 SECOND)")
+    assert wh.rows("SELECT count(*) FROM score_long") == [(0,)]  # v2 has no scores yet: nothing stale shown
