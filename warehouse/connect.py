@@ -97,12 +97,12 @@ class Warehouse:
 
     def schema_version(self) -> int:
         with self.connect(read_only=True) as con:
-            return con.execute("SELECT max(version) FROM schema_migrations").fetchone()[0]
+            return con.execute("SELECT max(version) FROM schema_migrations").fetchall()[0][0]
 
     def query(self, sql: str, params: Sequence | dict | None = None) -> pa.Table:
         """Run one read query and return an Arrow table."""
         with self.connect(read_only=True) as con:
-            return con.execute(sql, params or []).to_arrow_table()
+            return con.sql(sql, params=params or None).to_arrow_table()
 
     def rows(self, sql: str, params: Sequence | dict | None = None) -> list[tuple]:
         with self.connect(read_only=True) as con:
@@ -113,11 +113,13 @@ class Warehouse:
 
         Returns the number of rows the table gained or changed.
         """
-        from warehouse.write import insert_rows
-        if isinstance(rows, list) and not rows:
-            return 0
+        return self.insert_many({table: rows}, on_conflict).get(table, 0)
+
+    def insert_many(self, batches: dict, on_conflict: str = "nothing") -> dict[str, int]:
+        """Insert into several tables in one transaction (all or nothing)."""
+        from warehouse.write import insert_many
         with self.connect(read_only=False) as con:
-            return insert_rows(con, table, rows, on_conflict)
+            return insert_many(con, batches, on_conflict)
 
     def execute(self, sql: str, params: Sequence | dict | None = None) -> None:
         """Run one write statement (parameterized) in its own transaction."""

@@ -24,6 +24,6 @@ def missing_views(wh: Warehouse, expected: list[dict]) -> list[dict]:
     incoming = pa.Table.from_pylist(expected)
     with wh.connect(read_only=True) as con:
         con.register("expected", incoming)
-        out = con.execute("SELECT e.* FROM expected e ANTI JOIN views v ON v.view_id = e.view_id"
-                          " ORDER BY e.view_id").to_arrow_table()
+        out = con.sql("SELECT e.* FROM expected e ANTI JOIN views v ON v.view_id = e.view_id"
+                      " ORDER BY e.view_id").to_arrow_table()
     return out.to_pylist()

@@ -41,7 +41,7 @@ def _to_arrow(rows: list[dict], columns: dict[str, str]) -> pa.Table:
 
 def insert_rows(con: duckdb.DuckDBPyConnection, table: str, rows: list[dict] | pa.Table,
                 on_conflict: str = "nothing") -> int:
-    """Insert ``rows`` into ``table`` in one transaction; returns how many rows were added or replaced."""
+    """Insert ``rows`` into ``table`` (inside the caller's transaction); returns rows added or replaced."""
     if on_conflict not in ("nothing", "update"):
         raise InvalidInputError(f"on_conflict must be 'nothing' or 'update', not {on_conflict!r}")
     columns = table_columns(con, table)
@@ -51,15 +51,24 @@ def insert_rows(con: duckdb.DuckDBPyConnection, table: str, rows: list[dict] | p
     col_list = ", ".join(f'"{c}"' for c in data.column_names)  # names validated against the table above
     verb = "INSERT OR IGNORE" if on_conflict == "nothing" else "INSERT OR REPLACE"
     con.register("_incoming", data)
+    try:
+        before = con.execute(f'SELECT count(*) FROM "{table}"').fetchall()[0][0]
+        con.execute(f'{verb} INTO "{table}" ({col_list}) SELECT {col_list} FROM _incoming')
+        after = con.execute(f'SELECT count(*) FROM "{table}"').fetchall()[0][0]
+    finally:
+        con.unregister("_incoming")
+    return after - before if on_conflict == "nothing" else data.num_rows
+
+
+def insert_many(con: duckdb.DuckDBPyConnection, batches: dict[str, list[dict] | pa.Table],
+                on_conflict: str = "nothing") -> dict[str, int]:
+    """Insert into several tables in ONE transaction: all rows land, or none do."""
     con.execute("BEGIN TRANSACTION")
     try:
-        before = con.execute(f'SELECT count(*) FROM "{table}"').fetchone()[0]
-        con.execute(f'{verb} INTO "{table}" ({col_list}) SELECT {col_list} FROM _incoming')
-        after = con.execute(f'SELECT count(*) FROM "{table}"').fetchone()[0]
+        counts = {table: insert_rows(con, table, rows, on_conflict) for table, rows in batches.items()
+                  if (rows.num_rows if isinstance(rows, pa.Table) else len(rows))}
         con.execute("COMMIT")
     except Exception:
         con.execute("ROLLBACK")
         raise
-    finally:
-        con.unregister("_incoming")
-    return after - before if on_conflict == "nothing" else data.num_rows
+    return counts

@@ -1,0 +1,95 @@
+"""Flow `reconstruct`: plan the missing (view, model) and (object, view-invariant model) cells, run them
+per object on Dask (honouring declared resources such as GPU=1), insert the rows in one transaction."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from contextlib import nullcontext
+from pathlib import Path
+
+import dask
+from prefect import flow
+
+from flows.collect import collect_rows
+from scout.ids import recon_id
+from scout.reconstruct.contract import ModelKind, ModelSpec
+from scout.reconstruct.registry import list_models
+from tasks.reconstruct import reconstruct_object_cells
+from warehouse import Warehouse
+from warehouse.plan import valid_objects
+
+
+def select_models(names: list[str] | None) -> list[ModelSpec]:
+    specs = {s.name: s for s in list_models()}
+    if not names:
+        return list(specs.values())
+    unknown = sorted(set(names) - set(specs))
+    if unknown:
+        raise ValueError(f"unknown models {unknown}; known: {sorted(specs)} (see `scout models list`)")
+    return [specs[n] for n in names]
+
+
+def model_rows(specs: list[ModelSpec]) -> list[dict]:
+    return [{"model": s.name, "model_version": s.version, "kind": s.kind.value, "inputs": list(s.inputs),
+             "declared_costs": s.declared_costs, "resources": s.resources,
+             "recipe": getattr(s, "recipe", None)} for s in specs]
+
+
+def plan_reconstruct(wh: Warehouse, specs: list[ModelSpec], dataset: str | None = None,
+                     retry_failed: bool = False) -> list[dict]:
+    """Every expected cell without a stored row (or with a failed one, when retrying)."""
+    objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
+    views = wh.query("SELECT view_id, object_id, image_uri, depth_uri, mask_uri, K, cam_to_world FROM views"
+                     " WHERE image_uri IS NOT NULL ORDER BY view_id").to_pylist()
+    views_of: dict[str, list[dict]] = defaultdict(list)
+    for v in views:
+        if v["object_id"] in objects:
+            views_of[v["object_id"]].append(v)
+    done_sql = "SELECT recon_id FROM reconstructions" + (" WHERE status = 'ok'" if retry_failed else "")
+    done = {r[0] for r in wh.rows(done_sql)}
+    cells = []
+    for object_id, obj in objects.items():
+        if not views_of[object_id]:
+            continue
+        for spec in specs:
+            if spec.kind == ModelKind.VIEW_INVARIANT:
+                sources = [(object_id, None)]
+            else:
+                sources = [(v["view_id"], v) for v in views_of[object_id]]
+            for source_id, view in sources:
+                rid = recon_id(source_id, spec.name, spec.version)
+                if rid not in done:
+                    cells.append({"recon_id": rid, "object_id": object_id, "model": spec.name,
+                                  "model_version": spec.version, "timeout_s": spec.timeout_s, "view": view,
+                                  "resources": spec.resources})
+    return cells
+
+
+def batches(cells: list[dict]) -> list[tuple[str, dict, list[dict]]]:
+    """One batch per (object, resource set): CPU models of an object share one isolated worker."""
+    grouped: dict[tuple, list[dict]] = defaultdict(list)
+    for cell in cells:
+        grouped[(cell["object_id"], tuple(sorted(cell["resources"].items())))].append(cell)
+    return [(oid, dict(res), group) for (oid, res), group in grouped.items()]
+
+
+@flow(name="reconstruct", log_prints=True)
+def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: str | None = None,
+                     retry_failed: bool = False, seed: int = 0) -> dict:
+    start = time.perf_counter()
+    wh = Warehouse(Path(data_dir))
+    specs = select_models(models)
+    wh.insert("models", model_rows(specs))
+    cells = plan_reconstruct(wh, specs, dataset, retry_failed)
+    objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
+    futures, labels = [], []
+    for object_id, resources, group in batches(cells):
+        with dask.annotate(resources=resources) if resources else nullcontext():
+            futures.append(reconstruct_object_cells.submit(objects[object_id], group, str(wh.artifacts_dir), seed))
+        labels.append(f"{objects[object_id]['name']} ({len(group)} cells)")
+    rows, failures = collect_rows(futures, labels)
+    changed = wh.insert("reconstructions", rows, on_conflict="update" if retry_failed else "nothing")
+    failed = sum(r["status"] != "ok" for r in rows)
+    return {"stage": "reconstruct", "computed": changed, "failed": failed, "failures": failures,
+            "cells_failed": failed, "seconds": round(time.perf_counter() - start, 2)}

@@ -1,0 +1,82 @@
+"""Flow `score`: plan the missing (reconstruction, metric) cells, register what is not registered,
+score per object on Dask, insert registrations and scores in one transaction, refresh the wide views."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from prefect import flow
+
+from flows.collect import collect_results
+from scout.metrics.registry import get_metric, list_metrics
+from scout.register import RegistrationConfig
+from tasks.score import score_object_cells
+from warehouse import Warehouse
+from warehouse.plan import valid_objects
+from warehouse.views import create_wide_view
+
+
+def select_metrics(names: list[str] | None):
+    if not names:
+        return list_metrics()
+    return [get_metric(n) for n in names]
+
+
+def metric_rows(metrics) -> list[dict]:
+    return [{"metric": m.name, "metric_version": m.version, "direction": m.direction,
+             "worst_value": float(m.worst_value), "params": m.params} for m in metrics]
+
+
+def plan_score(wh: Warehouse, metrics, dataset: str | None = None) -> dict[str, list[dict]]:
+    """object_id -> cells (one per reconstruction of a current model version missing any metric)."""
+    objects = {o["object_id"] for o in valid_objects(wh, dataset)}
+    wanted = [(m.name, m.version) for m in metrics]
+    reg_version = RegistrationConfig().version
+    with wh.connect(read_only=True) as con:
+        con.execute("CREATE TEMP TABLE wanted (metric VARCHAR, metric_version VARCHAR)")
+        con.executemany("INSERT INTO wanted VALUES (?, ?)", wanted)
+        missing = con.execute("""
+            SELECT r.recon_id, r.object_id, r.status, r.mesh_uri, w.metric, w.metric_version
+            FROM reconstructions r JOIN current_models cm ON cm.model = r.model AND cm.model_version = r.model_version
+            CROSS JOIN wanted w
+            ANTI JOIN scores s ON s.recon_id = r.recon_id AND s.metric = w.metric AND s.metric_version = w.metric_version
+            ORDER BY r.object_id, r.recon_id, w.metric""").fetchall()
+        regs = {r[0]: {"transform": r[1], "method": r[2], "method_version": r[3], "chamfer_before": r[4],
+                       "chamfer_after": r[5]}
+                for r in con.execute("SELECT recon_id, transform, method, method_version, chamfer_before,"
+                                     " chamfer_after FROM registrations WHERE method_version = ?",
+                                     [reg_version]).fetchall()}
+    cells: dict[str, dict] = {}
+    for recon_id, object_id, status, mesh_uri, metric, version in missing:
+        if object_id not in objects:
+            continue
+        cell = cells.setdefault(recon_id, {"recon_id": recon_id, "object_id": object_id, "status": status,
+                                           "mesh_uri": mesh_uri, "registration": regs.get(recon_id), "metrics": []})
+        cell["metrics"].append({"metric": metric, "metric_version": version})
+    by_object: dict[str, list[dict]] = defaultdict(list)
+    for cell in cells.values():
+        by_object[cell["object_id"]].append(cell)
+    return dict(by_object)
+
+
+@flow(name="score", log_prints=True)
+def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | None = None, seed: int = 0) -> dict:
+    start = time.perf_counter()
+    wh = Warehouse(Path(data_dir))
+    chosen = select_metrics(metrics)
+    wh.insert("metrics", metric_rows(chosen))
+    plan = plan_score(wh, chosen, dataset)
+    objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
+    futures = [score_object_cells.submit(objects[oid], cells, seed) for oid, cells in plan.items()]
+    results, failures = collect_results(futures, [objects[oid]["name"] for oid in plan])
+    batch = {"registrations": [r for res in results for r in res["registrations"]],
+             "scores": [r for res in results for r in res["scores"]]}
+    counts = wh.insert_many(batch)
+    with wh.connect() as con:
+        for metric in chosen:
+            create_wide_view(con, metric.name)
+    return {"stage": "score", "computed": counts.get("scores", 0), "registered": counts.get("registrations", 0),
+            "failed": sum(r["failed"] for r in batch["scores"]), "failures": failures,
+            "seconds": round(time.perf_counter() - start, 2)}

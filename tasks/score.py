@@ -1,0 +1,74 @@
+"""Register and score every missing (reconstruction, metric) cell of one object; return the rows.
+
+The ground truth loads once per object; a registration is computed once per reconstruction and reused
+by every metric (stored transforms are applied, not recomputed).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import trimesh
+from prefect import task
+
+from schemas.rows import RegistrationRow, ScoreRow
+from scout.catalog.mesh_io import load_object_mesh
+from scout.errors import ScoutError
+from scout.metrics.contract import ScoringPair
+from scout.metrics.registry import get_metric
+from scout.register import Registration, RegistrationConfig, apply_registration, register_meshes
+from tasks.artifacts import read_bytes
+
+
+def _load_recon(uri: str) -> trimesh.Trimesh:
+    import io
+    return trimesh.load(io.BytesIO(read_bytes(uri)), file_type="ply", process=False, force="mesh")
+
+
+def _failure_rows(cell: dict, reason: str) -> list[dict]:
+    return [ScoreRow(recon_id=cell["recon_id"], metric=m["metric"], metric_version=m["metric_version"],
+                     value=float(get_metric(m["metric"]).worst_value), failed=True, seconds=0.0,
+                     registration_version=None).to_row() for m in cell["metrics"]]
+
+
+def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list[dict]]:
+    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute."""
+    config = RegistrationConfig()
+    gt = load_object_mesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
+    out: dict[str, list[dict]] = {"registrations": [], "scores": []}
+    for cell in cells:
+        if cell["status"] != "ok" or not cell["mesh_uri"]:
+            out["scores"] += _failure_rows(cell, cell["status"])
+            continue
+        try:
+            recon = _load_recon(cell["mesh_uri"])
+            stored = cell.get("registration")
+            if stored is None:
+                reg = register_meshes(recon, gt, config, seed=seed)
+                out["registrations"].append(RegistrationRow(
+                    recon_id=cell["recon_id"], method=reg.method, method_version=reg.version,
+                    transform=np.asarray(reg.transform).ravel().tolist(), params=reg.params,
+                    chamfer_before=reg.chamfer_before, chamfer_after=reg.chamfer_after,
+                    seconds=reg.seconds).to_row())
+            else:
+                reg = Registration(transform=np.asarray(stored["transform"], float).reshape(4, 4),
+                                   method=stored["method"], version=stored["method_version"], params={},
+                                   chamfer_before=stored["chamfer_before"], chamfer_after=stored["chamfer_after"],
+                                   seconds=0.0)
+            recon_n, gt_n = apply_registration(recon, gt, reg)
+            pair = ScoringPair(recon_n, gt_n, seed=seed)
+        except (ScoutError, ValueError) as exc:  # an unusable mesh scores as a failure, with the reason kept
+            out["scores"] += _failure_rows(cell, str(exc))
+            continue
+        for m in cell["metrics"]:
+            metric = get_metric(m["metric"])
+            start = time.perf_counter()
+            value = metric.score(pair)
+            out["scores"].append(ScoreRow(
+                recon_id=cell["recon_id"], metric=metric.name, metric_version=metric.version, value=float(value),
+                failed=False, seconds=time.perf_counter() - start, registration_version=reg.version).to_row())
+    return out
+
+
+score_object_cells = task(name="score-object")(score_cells_of_object)

@@ -1,0 +1,87 @@
+"""The generate flow on a real Dask LocalCluster (2 worker processes): incremental, resumable after kill -9."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from flows.catalog import add_dataset
+from flows.generate import generate_flow, plan_generate
+from flows.run import run_flow
+from tasks.artifacts import read_npy, read_png
+from warehouse import Warehouse
+
+PROTOCOL = "custom:30@0;60@120"
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory, prefect_server):
+    data_dir = tmp_path_factory.mktemp("gen")
+    wh = Warehouse(data_dir)
+    add_dataset(wh, "ycb-pip", limit=2)
+    summary = run_flow(generate_flow, data_dir, workers=2, protocols=[PROTOCOL], lightings=["flash"],
+                       width=64, height=64)
+    return data_dir, wh, summary
+
+
+def test_generate_renders_every_cell_with_files(rendered):
+    _, wh, summary = rendered
+    assert summary["computed"] == 2 * 2 and summary["failed"] == 0
+    for row in wh.query("SELECT * FROM views").to_pylist():
+        rgb, depth, mask = read_png(row["image_uri"]), read_npy(row["depth_uri"]), read_png(row["mask_uri"])
+        assert rgb.shape[:2] == depth.shape == mask.shape[:2] == (64, 64)
+        assert ((depth > 0) == (mask > 127)).all() and (depth > 0).any()
+
+
+def test_second_generate_adds_nothing_and_renders_nothing(rendered):
+    data_dir, wh, _ = rendered
+    before = sorted(p.stat().st_mtime_ns for p in (data_dir / "artifacts").rglob("*.png"))
+    assert plan_generate(wh, None, [PROTOCOL], ["flash"], 64, 64) == []
+    summary = run_flow(generate_flow, data_dir, workers=2, protocols=[PROTOCOL], lightings=["flash"],
+                       width=64, height=64)
+    assert summary["computed"] == 0 and summary["objects"] == 0
+    assert sorted(p.stat().st_mtime_ns for p in (data_dir / "artifacts").rglob("*.png")) == before
+
+
+def test_new_lighting_renders_only_new_views(rendered):
+    data_dir, wh, _ = rendered
+    plan = plan_generate(wh, None, [PROTOCOL], ["flash", "surround"], 64, 64)
+    assert {c["lighting"] for _, cells in plan for c in cells} == {"surround"}
+    summary = run_flow(generate_flow, data_dir, workers=2, protocols=[PROTOCOL], lightings=["flash", "surround"],
+                       width=64, height=64)
+    assert summary["computed"] == 4
+    assert wh.rows("SELECT lighting, count(*) FROM views GROUP BY ALL ORDER BY 1") == [("flash", 4), ("surround", 4)]
+
+
+def test_kill_9_mid_generate_then_rerun_completes_without_duplicates(tmp_path, prefect_server):
+    data_dir = tmp_path / "killed"
+    wh = Warehouse(data_dir)
+    add_dataset(wh, "ycb-pip", limit=4)
+    cmd = [sys.executable, "-m", "flows.cli", "--data-dir", str(data_dir), "generate", "--protocol", "ycb13",
+           "--lighting", "flash", "--size", "64", "--workers", "2"]
+    env = dict(os.environ)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 240
+    views_dir = data_dir / "artifacts" / "views"
+    while time.time() < deadline and not any(views_dir.rglob("*_rgb.png")) and proc.poll() is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    rows = wh.query("SELECT view_id, image_uri, depth_uri, mask_uri FROM views").to_pylist()
+    assert len(rows) == 4 * 13 and len({r["view_id"] for r in rows}) == len(rows)
+    for row in rows:
+        for key in ("image_uri", "depth_uri", "mask_uri"):
+            assert Path(row[key].removeprefix("file://")).is_file()
+    assert not list(views_dir.rglob(".tmp-*")) or all(
+        p.name.startswith(".tmp-") for p in views_dir.rglob(".tmp-*"))  # temp names are never registered
+    registered = {Path(r[k].removeprefix("file://")) for r in rows for k in ("image_uri", "depth_uri", "mask_uri")}
+    assert not any(str(p).split("/")[-1].startswith(".tmp-") for p in registered)
