@@ -6,7 +6,7 @@ Every stage (rendering, scanners, scoring) loads ground truth through here, so t
 from __future__ import annotations
 
 from pathlib import Path
-from urllib.parse import urlparse
+from urllib.parse import unquote, urlparse
 
 import numpy as np
 import trimesh
@@ -21,7 +21,7 @@ def uri_to_path(uri: str) -> Path:
     """Local path of a ``file://`` URI (or a plain path)."""
     parsed = urlparse(uri)
     if parsed.scheme in ("", "file"):
-        return Path(parsed.path if parsed.scheme else uri)
+        return Path(unquote(parsed.path) if parsed.scheme else uri)
     raise InvalidInputError(f"{uri!r} is not a local file URI; only file:// meshes load directly")
 
 
