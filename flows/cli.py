@@ -134,6 +134,146 @@ def report_summary(summary: dict) -> None:
         raise typer.Exit(1)
 
 
+def dask_options():
+    return (typer.Option(None, help="tcp://host:port of a Dask scheduler (default: a local cluster)."),
+            typer.Option(2, help="Local Dask worker processes when no --dask-address."))
+
+
+@app.command()
+def reconstruct(
+    models: Optional[str] = typer.Option(None, help="Comma-separated model names (default: every registered model)."),
+    dataset: Optional[str] = typer.Option(None, help="Only this dataset."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Also rerun cells whose last run failed."),
+    dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
+) -> None:
+    """Run every model on every view (and every view-invariant model on every object) that lacks a row."""
+    from flows.reconstruct import plan_reconstruct, reconstruct_flow, select_models
+    from flows.run import run_flow
+    names = split_list(models) if models else None
+    try:
+        specs = select_models(names)
+    except ValueError as exc:
+        fail(str(exc))
+    cells = plan_reconstruct(warehouse(), specs, dataset, retry_failed)
+    if not cells:
+        console.print("reconstruct: up to date (0 cells missing)")
+        return
+    console.print(f"reconstruct: {len(cells)} cells missing")
+    report_summary(run_flow(reconstruct_flow, State.data_dir, dask_address, workers, models=names,
+                            dataset=dataset, retry_failed=retry_failed))
+
+
+@app.command()
+def score(
+    metrics: Optional[str] = typer.Option(None, help="Comma-separated metric names (default: all seven)."),
+    dataset: Optional[str] = typer.Option(None, help="Only this dataset."),
+    dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
+) -> None:
+    """Register and score every (reconstruction, metric) cell that lacks a score."""
+    from flows.run import run_flow
+    from flows.score import plan_score, score_flow, select_metrics
+    from scout.errors import ScoutError
+    names = split_list(metrics) if metrics else None
+    try:
+        plan = plan_score(warehouse(), select_metrics(names), dataset)
+    except ScoutError as exc:
+        fail(str(exc))
+    if not plan:
+        console.print("score: up to date (0 cells missing)")
+        return
+    console.print(f"score: {sum(len(c) for c in plan.values())} reconstructions missing scores")
+    report_summary(run_flow(score_flow, State.data_dir, dask_address, workers, metrics=names, dataset=dataset))
+
+
+@app.command()
+def features(
+    extractor: str = typer.Option("handcrafted", help="Feature extractor (handcrafted, backbone:<name>)."),
+    dataset: Optional[str] = typer.Option(None, help="Only this dataset."),
+    dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
+) -> None:
+    """Compute image features for every view that lacks them."""
+    from flows.features import features_flow, plan_features
+    from flows.run import run_flow
+    from scout.errors import ScoutError
+    try:
+        todo = plan_features(warehouse(), extractor, dataset)
+    except ScoutError as exc:
+        fail(str(exc))
+    if not todo:
+        console.print("features: up to date (0 views missing)")
+        return
+    report_summary(run_flow(features_flow, State.data_dir, dask_address, workers, extractor=extractor,
+                            dataset=dataset))
+
+
+@app.command()
+def train(
+    metric: str = typer.Option("dcd", help="Metric whose scores the router learns."),
+    router: str = typer.Option("scout", help="Router name (scout, scout-nodc, zooter, routerdc, mlp, mf, knn, lr, mean, always:<model>)."),
+    dataset: Optional[str] = typer.Option(None, help="Only this dataset."),
+    extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    out: Optional[Path] = typer.Option(None, help="Artifact directory (default: artifacts/routers/<run_id>)."),
+    seed: int = typer.Option(0, help="Training seed."),
+) -> None:
+    """Train one router on the whole score matrix and save it as a safe artifact."""
+    from flows.run import run_flow
+    from flows.train import train_flow
+    from scout.errors import ScoutError
+    try:
+        summary = run_flow(train_flow, State.data_dir, None, 1, metric=metric, router=router, dataset=dataset,
+                           extractor=extractor, out=str(out) if out else None, seed=seed)
+    except ScoutError as exc:
+        fail(str(exc))
+    console.print(f"train: {router} on {metric} -> {summary['artifact']} (run {summary['run_id']})")
+
+
+def parse_seeds(text: str) -> list[int]:
+    seeds: list[int] = []
+    for part in split_list(text):
+        lo, _, hi = part.partition("-")
+        seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+    return seeds
+
+
+@app.command()
+def evaluate(
+    metric: str = typer.Option("dcd", help="Metric."),
+    dataset: Optional[str] = typer.Option(None, help="Dataset (default: all)."),
+    routers: str = typer.Option("all", help="Comma-separated routers, or all."),
+    seeds: str = typer.Option("50-199", help="Seeds, e.g. 50-199 or 50,51."),
+    subspaces: str = typer.Option("all", help="c0,c,c_dep or all."),
+    families: str = typer.Option("all", help="latency,memory,latency_memory, all or none."),
+    split: str = typer.Option("reference", help="reference (the release's split) or scout."),
+    scanner: Optional[str] = typer.Option(None, help="Add a fixed view-invariant option: perfect, none or a score."),
+    extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
+) -> None:
+    """Run the paper's evaluation protocol (regret on C0, C, C_dep; deferral curves and AIQ) over seeds."""
+    from flows.evaluate import ALL_ROUTERS, evaluate_flow
+    from flows.run import run_flow
+    from scout.errors import ScoutError
+    scanner_value: str | float | None = scanner
+    if scanner not in (None, "perfect", "none"):
+        try:
+            scanner_value = float(scanner)
+        except ValueError:
+            fail(f"--scanner must be perfect, none or a number, got {scanner!r}")
+    try:
+        summary = run_flow(
+            evaluate_flow, State.data_dir, dask_address, workers, metric=metric, dataset=dataset,
+            routers=ALL_ROUTERS if routers == "all" else split_list(routers), seeds=parse_seeds(seeds),
+            subspaces=None if subspaces == "all" else split_list(subspaces),
+            families=[] if families == "none" else (None if families == "all" else split_list(families)),
+            extractor=extractor, split=split, scanner=None if scanner_value == "none" else scanner_value)
+    except ScoutError as exc:
+        fail(str(exc))
+    report_summary(summary)
+    print_table(warehouse(read_only=True).query(
+        "SELECT router, subspace, round(normalized_regret, 4) AS normalized_regret, round(normalized_se, 4) AS se,"
+        " seeds FROM regret_summary WHERE run_id = ? ORDER BY subspace, normalized_regret", [summary["run_id"]]),
+        "normalized regret (mean over seeds / input-agnostic)")
+
+
 @app.command()
 def status() -> None:
     """Counts per stage and dataset, and invalid objects with the reason."""

@@ -20,6 +20,10 @@ OFFLINE_ENV = {
     "PREFECT_LOGGING_LEVEL": "WARNING",
     "PREFECT_UI_ENABLED": "false",
     "PYOPENGL_PLATFORM": "egl",
+    # Model runs are isolated in child processes of the Dask worker (a hung model is killed, the worker
+    # lives on); daemonic workers may not have children, so workers run non-daemonic.
+    "DASK_DISTRIBUTED__WORKER__DAEMON": "False",
+    "DASK_LOGGING__DISTRIBUTED": "warning",
 }
 
 

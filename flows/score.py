@@ -3,6 +3,7 @@ score per object on Dask, insert registrations and scores in one transaction, re
 
 from __future__ import annotations
 
+import json
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -44,9 +45,9 @@ def plan_score(wh: Warehouse, metrics, dataset: str | None = None) -> dict[str, 
             ANTI JOIN scores s ON s.recon_id = r.recon_id AND s.metric = w.metric AND s.metric_version = w.metric_version
             ORDER BY r.object_id, r.recon_id, w.metric""").fetchall()
         regs = {r[0]: {"transform": r[1], "method": r[2], "method_version": r[3], "chamfer_before": r[4],
-                       "chamfer_after": r[5]}
+                       "chamfer_after": r[5], "params": json.loads(r[6]) if r[6] else {}}
                 for r in con.execute("SELECT recon_id, transform, method, method_version, chamfer_before,"
-                                     " chamfer_after FROM registrations WHERE method_version = ?",
+                                     " chamfer_after, params FROM registrations WHERE method_version = ?",
                                      [reg_version]).fetchall()}
     cells: dict[str, dict] = {}
     for recon_id, object_id, status, mesh_uri, metric, version in missing:

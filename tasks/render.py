@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import hashlib
 
 from prefect import task
@@ -43,6 +44,7 @@ def render_views_of_object(obj: dict, cells: list[dict], artifacts_root: str, wi
                 image_uri=rgb_uri, depth_uri=depth_uri, mask_uri=mask_uri, camera_uri=camera_uri,
                 image_sha256=hashlib.sha256(view.rgb.tobytes()).hexdigest(), renderer=cell["renderer"],
             ).to_row())
+    gc.collect()  # trimesh meshes and their visuals reference each other; free them per object (flat RSS)
     return rows
 
 

@@ -53,7 +53,7 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
                     seconds=reg.seconds).to_row())
             else:
                 reg = Registration(transform=np.asarray(stored["transform"], float).reshape(4, 4),
-                                   method=stored["method"], version=stored["method_version"], params={},
+                                   method=stored["method"], version=stored["method_version"], params=stored["params"],
                                    chamfer_before=stored["chamfer_before"], chamfer_after=stored["chamfer_after"],
                                    seconds=0.0)
             recon_n, gt_n = apply_registration(recon, gt, reg)

@@ -23,7 +23,7 @@ def table_columns(con: duckdb.DuckDBPyConnection, table: str) -> dict[str, str]:
 
 def _cell(value: object, dtype: str) -> object:
     if dtype == "JSON" and value is not None and not isinstance(value, str):
-        return json.dumps(value, sort_keys=True, default=float)
+        return json.dumps(value, sort_keys=True, default=str)
     if isinstance(value, np.ndarray):
         return value.astype(float).ravel().tolist() if dtype.startswith("DOUBLE") else value.ravel().tolist()
     if isinstance(value, np.generic):

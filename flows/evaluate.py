@@ -1,0 +1,76 @@
+"""Flow `evaluate`: the paper's protocol over seeds (one Dask task per seed), rows in one transaction."""
+
+from __future__ import annotations
+
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+from prefect import flow
+
+from flows.collect import collect_results
+from scout.features.registry import get_extractor
+from scout.ids import stable_hash
+from scout.routing.artifact import data_fingerprint
+from tasks.artifacts import ArtifactStore
+from tasks.evaluate import evaluate_seed_task
+from warehouse import Warehouse
+from warehouse.costs import family_costs, model_costs
+from warehouse.matrix import load_training_data
+
+ALL_ROUTERS = ["scout", "scout-nodc", "zooter", "routerdc", "mlp", "mf", "knn", "lr", "mean", "oracle"]
+ALL_SUBSPACES = ["c0", "c", "c_dep"]
+ALL_FAMILIES = ["latency", "memory", "latency_memory"]
+
+
+def store_eval_data(wh: Warehouse, data, fingerprint: str) -> str:
+    buf = io.BytesIO()
+    np.savez(buf, X=data.X, S=data.S, objects=data.objects.astype(str), categories=data.categories.astype(str),
+             kinds=np.asarray(data.kinds), models=np.asarray(data.models),
+             higher_is_better=np.asarray(data.higher_is_better), elevations=data.elevations,
+             lightings=data.lightings.astype(str), view_ids=data.view_ids.astype(str))
+    return ArtifactStore(wh.artifacts_dir).write_bytes(("eval-data", f"{fingerprint}.npz"), buf.getvalue())
+
+
+@flow(name="evaluate", log_prints=True)
+def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, routers: list[str] | None = None,
+                  seeds: list[int] | None = None, subspaces: list[str] | None = None,
+                  families: list[str] | None = None, extractor: str = "handcrafted", split: str = "reference",
+                  scanner: str | float | None = None, profile: str | None = None) -> dict:
+    start = time.perf_counter()
+    wh = Warehouse(Path(data_dir))
+    ext = get_extractor(extractor)
+    data = load_training_data(wh, metric, ext.name, ext.version, dataset)
+    routers = routers or ALL_ROUTERS
+    seeds = list(seeds if seeds is not None else range(50, 200))
+    has_inv = any(k != "viewpoint_dependent" for k in data.kinds)
+    if scanner is None and not has_inv:
+        scanner = "perfect"  # as the release does for data without a view-invariant column
+    costs = family_costs(model_costs(wh, data.models), data.models, data.kinds) if has_inv else {}
+    if scanner is not None and not has_inv and len(data.models) != 4:
+        costs = {}
+    fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
+    options = {"metric": metric, "profile": profile, "split": split, "scanner": scanner,
+               "subspaces": subspaces or ALL_SUBSPACES, "families": families or ALL_FAMILIES, "costs": costs or None}
+    run_id = "eval_" + stable_hash(dataset, metric, ext.name, ext.version, fingerprint, sorted(routers), seeds, options)
+    uri = store_eval_data(wh, data, fingerprint)
+    done = {(r, s) for r, s in wh.rows("SELECT DISTINCT router, seed FROM evaluations WHERE run_id = ?", [run_id])}
+    todo = [s for s in seeds if any((r, s) not in done for r in routers)]
+    futures = [evaluate_seed_task.submit(uri, seed, [r for r in routers if (r, seed) not in done], options)
+               for seed in todo]
+    results, failures = collect_results(futures, [f"seed {s}" for s in todo])
+    rows = [row for res in results for row in res]
+    base = {"run_id": run_id, "dataset": dataset or "all", "metric": metric}
+    evaluations = [{**base, **{k: v for k, v in r.items() if k != "table"}} for r in rows if r["table"] == "evaluations"]
+    curves = [{"run_id": run_id, **{k: v for k, v in r.items() if k != "table"}}
+              for r in rows if r["table"] == "evaluation_curves"]
+    params = {**options, "routers": routers, "seeds": seeds, "extractor": ext.name, "extractor_version": ext.version,
+              "models": data.models, "kinds": data.kinds, "fingerprint": fingerprint, "data_uri": uri}
+    choices = [{"run_id": run_id, "router": p["router"], "seed": p["seed"], "view_id": str(data.view_ids[i]),
+                "chosen": p["models"][c], "best": p["models"][b]}
+               for p in rows if p["table"] == "policy" for i, c, b in zip(p["rows"], p["choice"], p["best"])]
+    counts = wh.insert_many({"evaluation_runs": [{**base, "params": params}], "evaluations": evaluations,
+                             "evaluation_curves": curves, "evaluation_choices": choices})
+    return {"stage": "evaluate", "run_id": run_id, "computed": counts.get("evaluations", 0), "failed": 0,
+            "failures": failures, "seconds": round(time.perf_counter() - start, 2)}

@@ -1,0 +1,37 @@
+"""Flow `features`: compute each view's image features once per extractor version."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from prefect import flow
+
+from flows.collect import collect_rows
+from scout.features.registry import get_extractor
+from tasks.features import extract_view_features
+from warehouse import Warehouse
+
+BATCH = 64
+
+
+def plan_features(wh: Warehouse, extractor: str, dataset: str | None = None) -> list[dict]:
+    ext = get_extractor(extractor)
+    return wh.query("""
+        SELECT v.view_id, v.image_uri, v.depth_uri, v.mask_uri, v.K, v.cam_to_world, v.elevation
+        FROM views v JOIN objects o USING (object_id)
+        ANTI JOIN features f ON f.view_id = v.view_id AND f.extractor = ? AND f.extractor_version = ?
+        WHERE v.image_uri IS NOT NULL AND (? IS NULL OR o.dataset = ?) ORDER BY v.view_id""",
+                    [ext.name, ext.version, dataset, dataset]).to_pylist()
+
+
+@flow(name="features", log_prints=True)
+def features_flow(data_dir: str, extractor: str = "handcrafted", dataset: str | None = None) -> dict:
+    start = time.perf_counter()
+    wh = Warehouse(Path(data_dir))
+    views = plan_features(wh, extractor, dataset)
+    chunks = [views[i:i + BATCH] for i in range(0, len(views), BATCH)]
+    futures = [extract_view_features.submit(chunk, extractor) for chunk in chunks]
+    rows, failures = collect_rows(futures, [f"views {i * BATCH}-{i * BATCH + len(c) - 1}" for i, c in enumerate(chunks)])
+    return {"stage": "features", "computed": wh.insert("features", rows), "failed": 0, "failures": failures,
+            "seconds": round(time.perf_counter() - start, 2)}

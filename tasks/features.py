@@ -1,0 +1,25 @@
+"""Extract image features for a batch of views (one extractor instance per batch)."""
+
+from __future__ import annotations
+
+from prefect import task
+
+from schemas.rows import FeatureRow
+from scout.features.registry import get_extractor
+from tasks.views import load_view_input
+
+
+def extract_features_of_views(views: list[dict], extractor_name: str) -> list[dict]:
+    """``views``: views rows (URIs, K, cam_to_world, elevation); returns feature rows."""
+    extractor = get_extractor(extractor_name)
+    rows = []
+    for view in views:
+        data = load_view_input(view)
+        vector = extractor.extract(data.rgb, mask=data.mask, depth=data.depth, camera_elevation=view["elevation"])
+        rows.append(FeatureRow(view_id=view["view_id"], extractor=extractor.name,
+                               extractor_version=extractor.version, dim=int(vector.shape[0]),
+                               vector=vector.astype(float).tolist()).to_row())
+    return rows
+
+
+extract_view_features = task(name="extract-features")(extract_features_of_views)
