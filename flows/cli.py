@@ -274,6 +274,229 @@ def evaluate(
         "normalized regret (mean over seeds / input-agnostic)")
 
 
+models_app = typer.Typer(help="The reconstruction model pool.", no_args_is_help=True)
+metrics_app = typer.Typer(help="The scoring metrics.", no_args_is_help=True)
+import_app = typer.Typer(help="Import score data (the released SCOUT .npz format).", no_args_is_help=True)
+export_app = typer.Typer(help="Export score data.", no_args_is_help=True)
+app.add_typer(models_app, name="models")
+app.add_typer(metrics_app, name="metrics")
+app.add_typer(import_app, name="import")
+app.add_typer(export_app, name="export")
+
+
+@models_app.command("list")
+def models_list() -> None:
+    """Registered models with kind, version, declared costs and (when run) measured median costs."""
+    from scout.reconstruct.registry import list_models
+    measured: dict = {}
+    from warehouse.connect import WarehouseError
+    try:
+        measured = {r[0]: r[1:] for r in warehouse(read_only=True).rows(
+            "SELECT model, median_wall_s, median_peak_mem_mb, runs, failures FROM model_costs")}
+    except WarehouseError:
+        pass
+    out = Table(title="models")
+    for col in ("model", "kind", "version", "declared costs", "median wall s", "median peak MB", "runs", "failed"):
+        out.add_column(col)
+    for spec in list_models():
+        wall, mem, runs, failures = measured.get(spec.name, (None, None, 0, 0))
+        out.add_row(spec.name, spec.kind.value, spec.version,
+                    ", ".join(f"{k}={v:g}" for k, v in spec.declared_costs.items()),
+                    "" if wall is None else f"{wall:.3f}", "" if mem is None else f"{mem:.0f}", str(runs), str(failures))
+    console.print(out)
+
+
+@models_app.command("add")
+def models_add(recipe: Path = typer.Option(..., "--recipe", help="An external-model recipe (deploy/models/*.toml).")) -> None:
+    """Register an external-command model from a recipe in the warehouse (it runs where its needs are met)."""
+    from scout.errors import ScoutError
+    from scout.reconstruct.external import recipe_model
+    try:
+        model = recipe_model(recipe)
+    except ScoutError as exc:
+        fail(str(exc))
+    from flows.reconstruct import model_rows
+    rows = model_rows([model.spec])
+    rows[0]["recipe"] = {"path": str(recipe.resolve())}
+    warehouse().insert("models", rows, on_conflict="update")
+    console.print(f"model {model.spec.name} {model.spec.version} registered from {recipe}")
+
+
+@metrics_app.command("list")
+def metrics_list() -> None:
+    """The metrics with direction, version, worst value and parameters."""
+    from scout.metrics.registry import list_metrics
+    out = Table(title="metrics")
+    for col in ("metric", "direction", "version", "worst", "params"):
+        out.add_column(col)
+    for m in list_metrics():
+        out.add_row(m.name, m.direction, m.version, f"{m.worst_value:g}", json.dumps(m.params, default=str)[:80])
+    console.print(out)
+
+
+@app.command("reconstruct-one")
+def reconstruct_one(ctx: typer.Context,
+                    model: str = typer.Option(..., help="Registered model name."),
+                    image: Path = typer.Option(..., help="RGB PNG."),
+                    camera: Path = typer.Option(..., help="Camera JSON (K, cam_to_world)."),
+                    out: Path = typer.Option(..., help="Mesh to write."),
+                    depth: Optional[Path] = typer.Option(None, help="Depth .npy (metres)."),
+                    mask: Optional[Path] = typer.Option(None, help="Mask PNG."),
+                    seed: int = typer.Option(0, help="Seed.")) -> None:
+    """Reconstruct one view with one built-in model (what the external adapter calls)."""
+    from scout.reconstruct.one_shot import main as one_shot
+    argv = ["--model", model, "--image", str(image), "--camera", str(camera), "--out", str(out), "--seed", str(seed)]
+    argv += ["--depth", str(depth)] if depth else []
+    argv += ["--mask", str(mask)] if mask else []
+    raise typer.Exit(one_shot(argv))
+
+
+@app.command()
+def route(image: Path = typer.Argument(..., help="The robot's image (PNG/JPEG)."),
+          router: Path = typer.Option(..., "--router", help="A router artifact directory."),
+          cost: Optional[str] = typer.Option(None, help="Weights of named costs, e.g. latency_s=0.01,memory_gb=0.1."),
+          budget: Optional[str] = typer.Option(None, help="Hard budgets, e.g. gpu_memory_gb<=16."),
+          add_scanner: Optional[list[str]] = typer.Option(None, "--add-scanner",
+                                                          help="name=score[,cost]: an extra view-invariant option."),
+          mask: Optional[Path] = typer.Option(None, help="Object mask PNG (else estimated from the background)."),
+          elevation: Optional[float] = typer.Option(None, help="Camera elevation in degrees, when known."),
+          as_json: bool = typer.Option(False, "--json", help="Print the decision as JSON.")) -> None:
+    """Choose the model for one image under a cost vector, with a trained router."""
+    import numpy as np
+    from PIL import Image
+    from scout.errors import ScoutError
+    from scout.routing import load
+    scanners = {}
+    for item in add_scanner or []:
+        name, _, rest = item.partition("=")
+        parts = rest.split(",")
+        try:
+            scanners[name] = {"score": float(parts[0]),
+                              "costs": {"latency_s": float(parts[1])} if len(parts) > 1 else {}}
+        except ValueError:
+            fail(f"--add-scanner {item!r}: write name=score[,latency_s]")
+    try:
+        runtime = load(router)
+        m = np.asarray(Image.open(mask)) > 127 if mask else None
+        if m is not None and m.ndim == 3:
+            m = m[..., 0]
+        decision = runtime.route(str(image), costs=cost, budgets=budget, mask=m, camera_elevation=elevation,
+                                 extra_scanners=scanners or None)
+    except ScoutError as exc:
+        fail(str(exc))
+    if as_json:
+        sys.stdout.write(json.dumps({"model": decision.model, "index": decision.index, "utilities": decision.utilities,
+                                     "costs_applied": {k: (None if v == float("inf") else v)
+                                                       for k, v in decision.costs_applied.items()}}, indent=1) + "\n")
+        return
+    console.print(f"model: [bold]{decision.model}[/bold]")
+    for name, u in decision.utilities.items():
+        console.print(f"  {name:>18}  utility {u:+.4f}  cost {decision.costs_applied[name]:g}")
+
+
+@import_app.command("npz")
+def import_npz_cmd(file: Path = typer.Argument(..., help="A released SCOUT .npz (y_all, all_embeddings, all_metadata)."),
+                   name: str = typer.Option(..., help="Dataset name."),
+                   metric: str = typer.Option(..., help="Which metric y_all holds (dcd, cd_l1, iou, ...)."),
+                   categories: Optional[Path] = typer.Option(None, help="CSV with Model Name,Category.")) -> None:
+    """Import released SCOUT data as a dataset with scores and features (nothing is written on bad input)."""
+    from scout.errors import ScoutError
+    from warehouse.npz_io import import_npz
+    try:
+        summary = import_npz(warehouse(), file, name, metric, categories)
+    except ScoutError as exc:
+        fail(str(exc))
+    console.print(f"imported {file}: {summary}")
+
+
+@export_app.command("npz")
+def export_npz_cmd(file: Path = typer.Argument(..., help="The .npz to write."),
+                   dataset: str = typer.Option(..., help="Dataset."), metric: str = typer.Option("dcd", help="Metric."),
+                   extractor: Optional[str] = typer.Option(None, help="Feature extractor (default: the dataset's).")) -> None:
+    """Write a dataset's scores and features in the released SCOUT .npz format."""
+    from scout.errors import ScoutError
+    from warehouse.npz_io import export_npz
+    try:
+        path = export_npz(warehouse(read_only=True), file, dataset, metric, extractor)
+    except ScoutError as exc:
+        fail(str(exc))
+    console.print(f"wrote {path}")
+
+
+@app.command()
+def report(out: Optional[Path] = typer.Option(None, help="Output folder (default: <data-dir>/report)."),
+           run_id: Optional[str] = typer.Option(None, help="Evaluation run (default: the latest).")) -> None:
+    """Write the HTML report (dataset, models, regret tables, deferral curves, policy) and print its path."""
+    from flows.report import build_report
+    console.print(str(build_report(State.data_dir, out, run_id)))
+
+
+def print_pipeline_line(summary: dict) -> None:
+    extra = f" ({summary['failed']} failed)" if summary.get("failed") else ""
+    console.print(f"[bold]{summary['stage']:>12}[/bold]  {summary.get('computed', 0):>6} computed{extra}"
+                  f"  {summary['seconds']:>8.1f} s")
+    for line in summary.get("failures", []):
+        console.print(f"               [red]failed[/red] {line}")
+
+
+def run_pipeline_cli(config, dask_address: Optional[str], workers: int) -> None:
+    import time as _time
+    from flows.pipeline import run_pipeline
+    start = _time.perf_counter()
+    summaries = run_pipeline(State.data_dir, config, dask_address, workers, progress=print_pipeline_line)
+    console.print(f"[bold]done[/bold] in {_time.perf_counter() - start:.1f} s; warehouse {State.data_dir / 'warehouse.duckdb'}")
+    for s in summaries:
+        if s.get("path"):
+            console.print(f"report: {s['path']}")
+    if any(s.get("failures") for s in summaries):
+        raise typer.Exit(1)
+
+
+@app.command()
+def pipeline(
+    source: list[str] = typer.Option(["builtin"], "--source", help="Dataset source(s): builtin, ycb-pip, or SOURCE=PATH."),
+    objects: int = typer.Option(24, help="builtin: number of objects."),
+    limit: Optional[int] = typer.Option(None, help="At most this many objects per non-builtin source."),
+    protocol: str = typer.Option("gso15", help="Comma-separated protocols."),
+    lighting: str = typer.Option("flash,surround", help="Comma-separated lighting rigs."),
+    size: int = typer.Option(256, help="Image size."),
+    models: Optional[str] = typer.Option(None, help="Comma-separated models (default: the whole pool)."),
+    metrics: Optional[str] = typer.Option(None, help="Comma-separated metrics (default: all seven)."),
+    eval_metrics: str = typer.Option("dcd", help="Metrics to evaluate routers on."),
+    routers: str = typer.Option("all", help="Routers to evaluate."),
+    seeds: str = typer.Option("50-199", help="Evaluation seeds."),
+    dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
+) -> None:
+    """Run every stage incrementally: catalog, generate, reconstruct, score, features, train, evaluate, report."""
+    from flows.evaluate import ALL_ROUTERS
+    from flows.pipeline import PipelineConfig
+    datasets = []
+    for item in source:
+        src, _, path = item.partition("=")
+        datasets.append({"source": src, "path": path or None, "objects": objects if src == "builtin" else None,
+                         "limit": None if src == "builtin" else limit})
+    config = PipelineConfig(datasets=datasets, protocols=split_list(protocol), lightings=split_list(lighting),
+                            size=size, models=split_list(models) if models else None,
+                            metrics=split_list(metrics) if metrics else None, eval_metrics=split_list(eval_metrics),
+                            routers=ALL_ROUTERS if routers == "all" else split_list(routers), seeds=parse_seeds(seeds))
+    run_pipeline_cli(config, dask_address, workers)
+
+
+DEMO_PROTOCOL = "custom:35@30;60@120;85@210"  # three of gso15's fifteen views, one per azimuth
+
+
+@app.command()
+def demo(dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1]) -> None:
+    """The main job on the built-in dataset, sized for a laptop (see README: what the demo runs)."""
+    from flows.evaluate import ALL_ROUTERS
+    from flows.pipeline import PipelineConfig
+    config = PipelineConfig(
+        datasets=[{"source": "builtin", "objects": 20}, {"source": "ycb-pip", "limit": 4}],
+        protocols=[DEMO_PROTOCOL], lightings=["flash"], size=128, eval_metrics=["dcd"],
+        routers=ALL_ROUTERS, seeds=list(range(50, 55)))
+    run_pipeline_cli(config, dask_address, workers)
+
+
 @app.command()
 def status() -> None:
     """Counts per stage and dataset, and invalid objects with the reason."""

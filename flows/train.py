@@ -25,11 +25,14 @@ def train_flow(data_dir: str, metric: str, router: str = "scout", dataset: str |
     ext = get_extractor(extractor)
     data = load_training_data(wh, metric, ext.name, ext.version, dataset)
     fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
+    run_id = "run_" + stable_hash("train", router, metric, dataset, ext.name, ext.version, fingerprint, seed)
+    target = Path(out) if out else wh.artifacts_dir / "routers" / run_id
+    if wh.rows("SELECT 1 FROM router_runs WHERE run_id = ?", [run_id]) and (target / "router.json").is_file():
+        return {"stage": "train", "computed": 0, "skipped": 1, "failed": 0, "run_id": run_id,
+                "artifact": str(target), "seconds": round(time.perf_counter() - start, 2)}
     fitted = make_router(router, metric=metric, profile=profile).fit(
         data.X, data.S, data.objects, data.categories, data.kinds, data.higher_is_better, seed, names=data.models)
     costs = model_costs(wh, data.models)
-    run_id = "run_" + stable_hash("train", router, metric, dataset, ext.name, ext.version, fingerprint, seed)
-    target = Path(out) if out else wh.artifacts_dir / "routers" / run_id
     meta = ArtifactMeta(feature_extractor=ext.name, feature_extractor_version=ext.version,
                         feature_dim=int(data.X.shape[1]), metric=metric, model_costs=costs,
                         training_fingerprint=fingerprint, notes={"dataset": dataset, "run_id": run_id})

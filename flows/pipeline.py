@@ -1,0 +1,91 @@
+"""`scout pipeline`: every stage in order, each only on its missing cells, on one Dask cluster and one
+Prefect API for the whole run, with one progress line per stage and a summary table."""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+from flows.runtime import configure_environment, dask_task_runner, prefect_api
+
+
+@dataclass
+class PipelineConfig:
+    """What to build: which datasets, views, models, metrics, routers and seeds."""
+
+    datasets: list[dict] = field(default_factory=lambda: [{"source": "builtin", "objects": 24}])
+    protocols: list[str] = field(default_factory=lambda: ["gso15"])
+    lightings: list[str] = field(default_factory=lambda: ["flash", "surround"])
+    size: int = 256
+    models: list[str] | None = None
+    metrics: list[str] | None = None
+    extractor: str = "handcrafted"
+    train_metric: str = "dcd"
+    eval_metrics: list[str] = field(default_factory=lambda: ["dcd"])
+    routers: list[str] | None = None
+    seeds: list[int] = field(default_factory=lambda: list(range(50, 200)))
+    report: bool = True
+
+
+@contextmanager
+def shared_cluster(address: str | None, workers: int) -> Iterator[str]:
+    """One Dask cluster for every stage (a LocalCluster started here unless ``address`` is given)."""
+    if address:
+        yield address
+        return
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster:
+        yield cluster.scheduler_address
+
+
+def run_pipeline(data_dir: Path, config: PipelineConfig, dask_address: str | None = None, workers: int = 2,
+                 progress: Callable[[dict], None] = lambda summary: None) -> list[dict]:
+    """Run catalog → generate → reconstruct → score → features → train → evaluate → report."""
+    from flows.catalog import add_dataset
+    from flows.evaluate import evaluate_flow
+    from flows.features import features_flow
+    from flows.generate import generate_flow
+    from flows.reconstruct import reconstruct_flow
+    from flows.score import score_flow
+    from flows.train import train_flow
+    from warehouse import Warehouse
+
+    configure_environment(data_dir)
+    wh = Warehouse(data_dir)
+    summaries: list[dict] = []
+
+    def record(summary: dict) -> None:
+        summaries.append(summary)
+        progress(summary)
+
+    start = time.perf_counter()
+    added = 0
+    for spec in config.datasets:
+        added += add_dataset(wh, spec["source"], Path(spec["path"]) if spec.get("path") else None,
+                             spec.get("name"), spec.get("objects"), spec.get("seed", 0), spec.get("limit"))["added"]
+    record({"stage": "catalog", "computed": added, "failed": 0, "seconds": round(time.perf_counter() - start, 2)})
+    with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
+        def stage(flow_fn, **params):
+            runner = dask_task_runner(address=address)
+            record(flow_fn.with_options(task_runner=runner)(data_dir=str(data_dir), **params))
+
+        stage(generate_flow, protocols=config.protocols, lightings=config.lightings, width=config.size,
+              height=config.size)
+        stage(reconstruct_flow, models=config.models)
+        stage(score_flow, metrics=config.metrics)
+        stage(features_flow, extractor=config.extractor)
+        stage(train_flow, metric=config.train_metric, router="scout", extractor=config.extractor)
+        for metric in config.eval_metrics:
+            stage(evaluate_flow, metric=metric, routers=config.routers, seeds=config.seeds,
+                  extractor=config.extractor)
+    if config.report:
+        start = time.perf_counter()
+        from flows.report import build_report
+        path = build_report(data_dir)
+        record({"stage": "report", "computed": 1, "failed": 0, "path": str(path),
+                "seconds": round(time.perf_counter() - start, 2)})
+    return summaries
