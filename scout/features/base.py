@@ -1,0 +1,53 @@
+"""The feature-extractor contract: a fixed-dimension float32 vector per image, named and versioned."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from scout.errors import InvalidInputError, MissingResourceError
+
+
+class Extractor(ABC):
+    """``extract(rgb, mask, depth, camera_elevation)`` -> float32 vector of length ``dim``."""
+
+    name: str
+    version: str
+    dim: int
+
+    @abstractmethod
+    def extract(self, rgb: np.ndarray, mask: np.ndarray | None = None, depth: np.ndarray | None = None,
+                camera_elevation: float | None = None) -> np.ndarray:
+        """Features of one image; ``camera_elevation`` in degrees above the support plane."""
+
+
+def read_image(image: str | Path | np.ndarray) -> np.ndarray:
+    """An H x W x 3 (or x 4 with alpha) uint8 array from a file path or an array (float images in [0, 1])."""
+    if isinstance(image, (str, Path)):
+        path = Path(image)
+        if not path.is_file():
+            raise MissingResourceError(f"image file {path} does not exist")
+        with Image.open(path) as img:
+            has_alpha = img.mode in ("RGBA", "LA") or (img.mode == "P" and "transparency" in img.info)
+            return np.asarray(img.convert("RGBA" if has_alpha else "RGB"))
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise InvalidInputError(f"an image must be H x W x 3 (RGB) or H x W x 4 (RGBA), got shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return arr
+    if np.issubdtype(arr.dtype, np.floating):
+        if not np.isfinite(arr).all() or arr.min() < 0 or arr.max() > 1:
+            raise InvalidInputError("a float image must have finite values in [0, 1]")
+        return np.round(arr * 255).astype(np.uint8)
+    raise InvalidInputError(f"images must be uint8 or float in [0, 1], got dtype {arr.dtype}")
+
+
+def check_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A boolean H x W object mask matching the image."""
+    mask = np.asarray(mask)
+    if mask.shape != shape:
+        raise InvalidInputError(f"mask shape {mask.shape} differs from the image's {shape}")
+    return mask.astype(bool)

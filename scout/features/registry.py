@@ -1,0 +1,30 @@
+"""Feature extractors by name: ``handcrafted`` or ``backbone:<name>[+<name>...]``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from scout.errors import InvalidInputError
+from scout.features.backbone import BACKBONES, BackboneExtractor, ConcatExtractor
+from scout.features.base import Extractor
+from scout.features.handcrafted import HandcraftedExtractor
+
+
+class UnknownExtractorError(InvalidInputError):
+    """No feature extractor is known under the requested name."""
+
+
+def get_extractor(name: str, weights_dir: str | Path | None = None) -> Extractor:
+    """The extractor called ``name``; backbones load their weights from local files only (see backbone.py)."""
+    if name == HandcraftedExtractor.name:
+        return HandcraftedExtractor()
+    if name.startswith("backbone:"):
+        names = name.split(":", 1)[1].split("+")
+        unknown = [n for n in names if n not in BACKBONES]
+        if unknown or not all(names):
+            raise UnknownExtractorError(f"unknown backbones {unknown or names} in {name!r}; registered: "
+                                        f"{sorted(BACKBONES)} (add others with register_backbone)")
+        parts: list[Extractor] = [BackboneExtractor(BACKBONES[n], weights_dir) for n in names]
+        return parts[0] if len(parts) == 1 else ConcatExtractor(parts)
+    raise UnknownExtractorError(f"unknown feature extractor {name!r}; use 'handcrafted' or 'backbone:<name>' with "
+                                f"<name> in {sorted(BACKBONES)}")

@@ -1,0 +1,1 @@
+"""One module per router family; scout.routing.registry names them (kept empty to avoid import cycles)."""

@@ -1,0 +1,35 @@
+"""Linear (ridge) regression baseline (Li 2025; REFERENCE.md §9b: sklearn Ridge(alpha=1e4) per model)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from scout.routing.base import Router, TrainingData, take
+from scout.routing.routers.ridge import fit_ridge, ridge_predict
+from scout.routing.routers.tag_smoothing import smooth_by_category
+
+
+class LinearRouter(Router):
+    """One ridge regression of the raw scores per model (a multi-output fit is the same); utilities by direction."""
+
+    name = "lr"
+    version = "1"
+    defaults = {"alpha": 1e4, "beta": 1.0}  # beta < 1 blends targets toward category means (paper Table 9 ablation)
+
+    def _fit_learned(self, data: TrainingData) -> None:
+        targets = smooth_by_category(data.S, data.categories, float(self.params["beta"]))
+        self._coef, self._intercept = fit_ridge(data.X, targets, float(self.params["alpha"]))
+        self._sign = data.sign
+
+    def _predict_learned(self, X: np.ndarray) -> np.ndarray:
+        return self._sign * ridge_predict(X, self._coef, self._intercept)
+
+    def _learned_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        return {"sign": self._sign}, {"coef": self._coef, "intercept": self._intercept}
+
+    def _restore_learned(self, params: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        self._sign = float(params["sign"])
+        self._coef = np.asarray(take(arrays, "coef"), dtype=np.float64)
+        self._intercept = np.asarray(take(arrays, "intercept"), dtype=np.float64)

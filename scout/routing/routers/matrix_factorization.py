@@ -1,0 +1,80 @@
+"""Matrix-factorisation baseline after RouteLLM (REFERENCE.md §9b ``BilinearRouter``, ``train_router``).
+
+s(x, m) = w . ((P x) * e_m) + b with P: d -> 32 (no bias), e_m = Embedding(k1, 32) (not normalised)
+and a final Linear(32, 1) with bias, trained by MSE on every (image, model) pair of raw scores with
+AdamW(5e-4, wd 1e-4), batch 128, 10 epochs. Pairs are indexed rather than materialised: pair p is
+image p // k1 and model p % k1, the order of np.repeat(X, k1) with np.tile(arange(k1), n).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from scout.routing.base import Router, TrainingData
+from scout.routing.routers.networks import load_module_arrays, module_arrays, net_seed, seeded_torch
+
+
+class BilinearScorer(nn.Module):
+    """Score of each (image feature, model id) pair; layers built in the reference order (same init)."""
+
+    def __init__(self, d_in: int, n_models: int, embed_dim: int) -> None:
+        super().__init__()
+        self.prompt_proj = nn.Linear(d_in, embed_dim, bias=False)
+        self.model_embeddings = nn.Embedding(n_models, embed_dim)
+        self.linear = nn.Linear(embed_dim, 1)
+
+    def forward(self, x: torch.Tensor, model_ids: torch.Tensor) -> torch.Tensor:
+        return self.linear(self.prompt_proj(x) * self.model_embeddings(model_ids)).squeeze(-1)
+
+    def all_models(self, x: torch.Tensor) -> torch.Tensor:
+        """n x k1 scores of every model for each image."""
+        interaction = self.prompt_proj(x).unsqueeze(1) * self.model_embeddings.weight.unsqueeze(0)
+        return self.linear(interaction).squeeze(-1)
+
+
+class MatrixFactorizationRouter(Router):
+    """Bilinear (image, model) score regression; utilities by direction."""
+
+    name = "mf"
+    version = "1"
+    defaults = {"lr": 5e-4, "weight_decay": 1e-4, "batch_size": 128, "epochs": 10, "embed_dim": 32,
+                "init_seed": None}
+
+    def _fit_learned(self, data: TrainingData) -> None:
+        n, m = data.S.shape
+        self._m, self._sign = m, data.sign
+        seed = net_seed(self.params, data.seed)
+        X = torch.from_numpy(data.X)
+        targets = torch.from_numpy(np.ascontiguousarray(data.S.reshape(-1), dtype=np.float32))
+        batch = int(self.params["batch_size"])
+        with seeded_torch(seed):
+            self._net = BilinearScorer(data.X.shape[1], m, int(self.params["embed_dim"]))
+            optimizer = torch.optim.AdamW(self._net.parameters(), lr=float(self.params["lr"]),
+                                          weight_decay=float(self.params["weight_decay"]))
+            generator = torch.Generator().manual_seed(seed)
+            self._net.train()
+            for _ in range(int(self.params["epochs"])):
+                order = torch.randperm(n * m, generator=generator)
+                for start in range(0, n * m, batch):
+                    pairs = order[start:start + batch]
+                    loss = nn.functional.mse_loss(self._net(X[pairs // m], pairs % m), targets[pairs])
+                    optimizer.zero_grad()
+                    loss.backward()
+                    optimizer.step()
+        self._net.eval()
+
+    @torch.inference_mode()
+    def _predict_learned(self, X: np.ndarray) -> np.ndarray:
+        return self._sign * self._net.all_models(torch.from_numpy(X)).double().numpy()
+
+    def _learned_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        return {"m": self._m, "sign": self._sign}, module_arrays(self._net)
+
+    def _restore_learned(self, params: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        self._m, self._sign = int(params["m"]), float(params["sign"])
+        net = BilinearScorer(int(self.n_features), self._m, int(self.params["embed_dim"]))
+        self._net = load_module_arrays(net, arrays)
