@@ -10,14 +10,13 @@ import numpy as np
 from prefect import flow
 
 from flows.collect import collect_results
-from scout.features.registry import get_extractor
 from scout.ids import stable_hash
 from scout.routing.artifact import data_fingerprint
 from tasks.artifacts import ArtifactStore
 from tasks.evaluate import evaluate_seed_task
 from warehouse import Warehouse
 from warehouse.costs import family_costs, model_costs
-from warehouse.matrix import load_training_data
+from warehouse.matrix import load_training_data, resolve_extractor
 
 ALL_ROUTERS = ["scout", "scout-nodc", "zooter", "routerdc", "mlp", "mf", "knn", "lr", "mean", "oracle"]
 ALL_SUBSPACES = ["c0", "c", "c_dep"]
@@ -40,8 +39,8 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
                   scanner: str | float | None = None, profile: str | None = None) -> dict:
     start = time.perf_counter()
     wh = Warehouse(Path(data_dir))
-    ext = get_extractor(extractor)
-    data = load_training_data(wh, metric, ext.name, ext.version, dataset)
+    ext_name, ext_version = resolve_extractor(wh, extractor, dataset)
+    data = load_training_data(wh, metric, ext_name, ext_version, dataset)
     routers = routers or ALL_ROUTERS
     seeds = list(seeds if seeds is not None else range(50, 200))
     has_inv = any(k != "viewpoint_dependent" for k in data.kinds)
@@ -53,7 +52,7 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
     options = {"metric": metric, "profile": profile, "split": split, "scanner": scanner,
                "subspaces": subspaces or ALL_SUBSPACES, "families": families or ALL_FAMILIES, "costs": costs or None}
-    run_id = "eval_" + stable_hash(dataset, metric, ext.name, ext.version, fingerprint, sorted(routers), seeds, options)
+    run_id = "eval_" + stable_hash(dataset, metric, ext_name, ext_version, fingerprint, sorted(routers), seeds, options)
     uri = store_eval_data(wh, data, fingerprint)
     done = {(r, s) for r, s in wh.rows("SELECT DISTINCT router, seed FROM evaluations WHERE run_id = ?", [run_id])}
     todo = [s for s in seeds if any((r, s) not in done for r in routers)]
@@ -65,7 +64,7 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     evaluations = [{**base, **{k: v for k, v in r.items() if k != "table"}} for r in rows if r["table"] == "evaluations"]
     curves = [{"run_id": run_id, **{k: v for k, v in r.items() if k != "table"}}
               for r in rows if r["table"] == "evaluation_curves"]
-    params = {**options, "routers": routers, "seeds": seeds, "extractor": ext.name, "extractor_version": ext.version,
+    params = {**options, "routers": routers, "seeds": seeds, "extractor": ext_name, "extractor_version": ext_version,
               "models": data.models, "kinds": data.kinds, "fingerprint": fingerprint, "data_uri": uri}
     choices = [{"run_id": run_id, "router": p["router"], "seed": p["seed"], "view_id": str(data.view_ids[i]),
                 "chosen": p["models"][c], "best": p["models"][b]}

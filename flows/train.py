@@ -7,13 +7,12 @@ from pathlib import Path
 
 from prefect import flow
 
-from scout.features.registry import get_extractor
 from scout.ids import stable_hash
 from scout.routing.artifact import ArtifactMeta, data_fingerprint, save_router
 from scout.routing.registry import make_router
 from warehouse import Warehouse
 from warehouse.costs import model_costs
-from warehouse.matrix import load_training_data
+from warehouse.matrix import load_training_data, resolve_extractor
 
 
 @flow(name="train", log_prints=True)
@@ -22,10 +21,10 @@ def train_flow(data_dir: str, metric: str, router: str = "scout", dataset: str |
                profile: str | None = None) -> dict:
     start = time.perf_counter()
     wh = Warehouse(Path(data_dir))
-    ext = get_extractor(extractor)
-    data = load_training_data(wh, metric, ext.name, ext.version, dataset)
+    ext_name, ext_version = resolve_extractor(wh, extractor, dataset)
+    data = load_training_data(wh, metric, ext_name, ext_version, dataset)
     fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
-    run_id = "run_" + stable_hash("train", router, metric, dataset, ext.name, ext.version, fingerprint, seed)
+    run_id = "run_" + stable_hash("train", router, metric, dataset, ext_name, ext_version, fingerprint, seed)
     target = Path(out) if out else wh.artifacts_dir / "routers" / run_id
     if wh.rows("SELECT 1 FROM router_runs WHERE run_id = ?", [run_id]) and (target / "router.json").is_file():
         return {"stage": "train", "computed": 0, "skipped": 1, "failed": 0, "run_id": run_id,
@@ -33,13 +32,13 @@ def train_flow(data_dir: str, metric: str, router: str = "scout", dataset: str |
     fitted = make_router(router, metric=metric, profile=profile).fit(
         data.X, data.S, data.objects, data.categories, data.kinds, data.higher_is_better, seed, names=data.models)
     costs = model_costs(wh, data.models)
-    meta = ArtifactMeta(feature_extractor=ext.name, feature_extractor_version=ext.version,
+    meta = ArtifactMeta(feature_extractor=ext_name, feature_extractor_version=ext_version,
                         feature_dim=int(data.X.shape[1]), metric=metric, model_costs=costs,
                         training_fingerprint=fingerprint, notes={"dataset": dataset, "run_id": run_id})
     save_router(fitted, target, meta, overwrite=True)
     seconds = time.perf_counter() - start
     wh.insert("router_runs", [{
-        "run_id": run_id, "router": router, "dataset": dataset or "all", "metric": metric, "extractor": ext.name,
+        "run_id": run_id, "router": router, "dataset": dataset or "all", "metric": metric, "extractor": ext_name,
         "params": fitted.params if isinstance(fitted.params, dict) else {}, "models":
         [{"model": m, "kind": k, "costs": costs[m]} for m, k in zip(data.models, data.kinds)],
         "train_fingerprint": fingerprint, "n_train": int(data.X.shape[0]), "artifact_uri": target.resolve().as_uri(),

@@ -71,3 +71,14 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
         lightings=np.asarray([rows[v]["meta"][3] for v in keep]),
         models=list(names), kinds=[kind_of[m] for m in names], higher_is_better=directions == {"higher"},
         extractor=extractor, extractor_version=extractor_version)
+
+
+def resolve_extractor(wh: Warehouse, extractor: str, dataset: str | None) -> tuple[str, str]:
+    """(name, version) of the features to train on: the registered extractor's current version, or for an
+    imported dataset (``imported:<name>``) the version stored with its features."""
+    if extractor.startswith("imported:"):
+        from warehouse.npz_io import dataset_extractor
+        return dataset_extractor(wh, dataset or extractor.split(":", 1)[1], extractor)
+    from scout.features.registry import get_extractor
+    ext = get_extractor(extractor)
+    return ext.name, ext.version

@@ -13,6 +13,9 @@ SELECT v.view_id, o.object_id, o.dataset, o.name AS object_name, o.category, v.p
 FROM cells c
 JOIN current_models cm ON cm.model = c.model AND cm.model_version = c.model_version
 JOIN scores s ON s.recon_id = c.recon_id
-JOIN current_metrics cx ON cx.metric = s.metric AND cx.metric_version = s.metric_version
+JOIN metrics cx ON cx.metric = s.metric AND cx.metric_version = s.metric_version
+    -- imported ('release') scores stay visible beside the pipeline's current version of the same metric
+    AND (cx.metric_version = 'release'
+         OR cx.metric_version = (SELECT k.metric_version FROM current_metrics k WHERE k.metric = cx.metric))
 JOIN views v ON v.view_id = c.view_id
 JOIN objects o ON o.object_id = v.object_id;
