@@ -61,7 +61,9 @@ def read_mesh_file(path: Path, texture_path: Path | None = None) -> trimesh.Trim
         if uv is None:
             raise InvalidInputError(f"mesh {path} has no UV coordinates for texture {texture_path}")
         image = Image.open(texture_path).convert("RGB")
-        mesh.visual = trimesh.visual.TextureVisuals(uv=uv, image=image)
+        # white diffuse: trimesh's default material (0.4 grey) would darken the texture when rendered
+        material = trimesh.visual.material.SimpleMaterial(image=image, diffuse=[255, 255, 255, 255])
+        mesh.visual = trimesh.visual.TextureVisuals(uv=uv, material=material)
     return mesh
 
 

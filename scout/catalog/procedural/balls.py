@@ -67,7 +67,7 @@ def make_tennis(rng: np.random.Generator, variant: int) -> list[Part]:
     dist, _ = seam_distance(d, rng.uniform(0.25, 0.33))
     felt = np.array([0.8, 0.9, 0.2]) * rng.uniform(0.9, 1.05)
     rgb = tx.mix(tx.fill(felt, h, w), np.array([0.97, 0.97, 0.93]), (dist < 0.05).astype(float))
-    rgb = tx.weathered(rng, rgb, 0.1, 0.08)  # fuzzy felt
+    rgb = tx.weathered(rng, rgb, 0.1, 0.08, d * r)  # fuzzy felt
     image = _print_word(tx.to_image(rgb), rng, (20, 20, 20), 0.09)
     return [_ball(r, 48, 96, image)]
 
@@ -85,7 +85,8 @@ def make_golf(rng: np.random.Generator, variant: int) -> list[Part]:
     radius = 0.9 * np.sqrt(4 * np.pi / n) / 2
     depth = 0.00035 / r
     surface = radial_warp(surface, np.zeros(3), 1.0 - depth * np.clip(1 - (dist / radius) ** 2, 0, 1))
-    image = tx.to_image(tx.weathered(rng, tx.fill([0.95, 0.95, 0.93], 256, 512), 0.03, 0.02))
+    where = tx.sphere_directions(256, 512) * r
+    image = tx.to_image(tx.weathered(rng, tx.fill([0.95, 0.95, 0.93], 256, 512), 0.03, 0.02, where))
     for ink in ((20, 40, 140), (200, 20, 20), (20, 20, 20)):
         image = _print_word(image, rng, ink, 0.08)
     return [Part(((surface.transformed(rigid(translation=(0, 0, r))), image),))]
@@ -95,11 +96,12 @@ def make_soccer(rng: np.random.Generator, variant: int) -> list[Part]:
     """A football: pentagon/hexagon panels with grooved seams (truncated icosahedron)."""
     r = rng.uniform(0.095, 0.11)
     h, w = 512, 1024
-    panel, seam = panel_fields(tx.sphere_directions(h, w))
+    d = tx.sphere_directions(h, w)
+    panel, seam = panel_fields(d)
     dark = tx.random_color(rng, (0.0, 1.0), (0.05, 0.4))
     rgb = np.where((panel < 12)[..., None], dark, np.array([0.95, 0.95, 0.95]))
     rgb = tx.mix(rgb, np.array([0.3, 0.3, 0.3]), (seam < 0.006).astype(float))
-    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.06, 0.02)), rng, (30, 30, 120), 0.06)
+    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.06, 0.02, d * r)), rng, (30, 30, 120), 0.06)
     surface = sphere(r, 64, 128)
     _, vertex_seam = panel_fields(unit_directions(surface.vertices, np.zeros(3)))
     surface = radial_warp(surface, np.zeros(3), 1.0 - 0.008 * np.exp(-vertex_seam / 0.004))  # stitched grooves
@@ -110,12 +112,13 @@ def make_baseball(rng: np.random.Generator, variant: int) -> list[Part]:
     """A baseball: white leather with red stitches either side of the seam."""
     r = rng.uniform(0.036, 0.0375)
     h, w = 384, 768
-    dist, t = seam_distance(tx.sphere_directions(h, w), 0.3)
+    d = tx.sphere_directions(h, w)
+    dist, t = seam_distance(d, 0.3)
     leather = np.array([0.95, 0.93, 0.86])
     stitch = (dist > 0.03) & (dist < 0.09) & (np.sin(108 * t) > 0.2)
     rgb = tx.mix(tx.fill(leather, h, w), np.array([0.8, 0.78, 0.72]), (dist < 0.02).astype(float))
     rgb = tx.mix(rgb, np.array([0.8, 0.1, 0.1]), stitch.astype(float))
-    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.08, 0.02)), rng, (20, 20, 60), 0.07)
+    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.08, 0.02, d * r)), rng, (20, 20, 60), 0.07)
     return [_ball(r, 48, 96, image)]
 
 
@@ -129,7 +132,7 @@ def make_basketball(rng: np.random.Generator, variant: int) -> list[Part]:
     pebbles = tx.fractal_noise(rng, h, w, beta=0.2)
     rgb = tx.fill(orange, h, w) * (1 - 0.08 * (pebbles > 1.0))[..., None]
     rgb = tx.mix(rgb, np.array([0.08, 0.06, 0.05]), lines.astype(float))
-    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.06, 0.02)), rng, (20, 20, 20), 0.06)
+    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.06, 0.02, d * r)), rng, (20, 20, 20), 0.06)
     return [_ball(r, 64, 128, image)]
 
 
@@ -146,7 +149,7 @@ def make_beach(rng: np.random.Generator, variant: int) -> list[Part]:
     rgb = colors[index]
     rgb[index % 2 == 1] = 0.96
     rgb[np.abs(d[..., 2]) > 0.94] = 0.96
-    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.05, 0.02)), rng, (20, 20, 20), 0.07)
+    image = _print_word(tx.to_image(tx.weathered(rng, rgb, 0.05, 0.02, d * r)), rng, (20, 20, 20), 0.07)
     return [_ball(r, 64, 128, image).transformed(rigid(rotation("x", rng.uniform(0, 90))))]
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from scout.catalog.procedural import textures as tx
-from scout.catalog.procedural.shapes import FACE_NAMES, box, lathe, profile_v
-from scout.catalog.procedural.surface import Part, Surface
+from scout.catalog.procedural.shapes import FACE_NAMES, box, lathe
+from scout.catalog.procedural.surface import Part, Surface, lathe_texels, profile_v, rigid
 
 PIXELS_PER_METRE = 2400.0
 
@@ -66,7 +66,7 @@ def make_can(rng: np.random.Generator, variant: int) -> list[Part]:
     style = ("soda", "soup", "tuna", "tall", "coffee")[variant % 5]
     profile, radius, (lo, hi) = can_profile(rng, style)
     h, w = image_size(profile, radius)
-    image = tx.brushed_metal(rng, w, h, along_rows=True)
+    image = tx.brushed_metal(rng, w, h, along_rows=True, where=lathe_texels(profile, h, w))
     v = profile_v(profile)
     image = paste_rows(image, tx.printed_label(rng, w, max(8, int((v[hi] - v[lo]) * h))), v[lo], v[hi])
     return [lathe(profile, 96).textured(image)]
@@ -94,13 +94,7 @@ def make_package(rng: np.random.Generator, variant: int) -> list[Part]:
         else:  # every side gets its own label design in the same colours
             image = tx.printed_label(rng, w, h, base=base, accent=accent if name in ("+y", "-y") else None)
         faces.append((charts[name], image))
-    return [Part(tuple(faces)).transformed(_lift(size[2] / 2.0))]
-
-
-def _lift(z: float) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[2, 3] = z
-    return matrix
+    return [Part(tuple(faces)).transformed(rigid(translation=(0.0, 0.0, size[2] / 2.0)))]
 
 
 def bottle_profile(rng: np.random.Generator, style: str) -> tuple[np.ndarray, float, float, float, tuple[int, int]]:
@@ -135,12 +129,12 @@ def make_bottle(rng: np.random.Generator, variant: int) -> list[Part]:
     profile, radius, neck_r, top, (lo, hi) = bottle_profile(rng, style)
     h, w = image_size(profile, radius)
     glass = tx.random_color(rng, (0.3, 0.9), (0.25, 0.9))
-    image = tx.plastic(rng, w, h, glass, marks=3)
+    image = tx.plastic(rng, w, h, glass, marks=3, where=lathe_texels(profile, h, w))
     v = profile_v(profile)
     label_v = (v[lo] + 0.1 * (v[hi] - v[lo]), v[hi] - 0.05 * (v[hi] - v[lo]))
     image = paste_rows(image, tx.printed_label(rng, w, max(8, int((label_v[1] - label_v[0]) * h))), *label_v)
     cap = cap_surface(neck_r * 1.2, 0.018 if style != "wine" else 0.04, top - (0.014 if style != "wine" else 0.035))
-    cap_image = tx.plastic(rng, 256, 128, tx.random_color(rng), marks=2)
+    cap_image = tx.plastic(rng, 256, 128, tx.random_color(rng), marks=2, where=lathe_texels(cap.profile, 128, 256))
     return [lathe(profile, 96).textured(image), cap.textured(cap_image)]
 
 

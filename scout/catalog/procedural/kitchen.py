@@ -7,7 +7,7 @@ import numpy as np
 from scout.catalog.procedural import textures as tx
 from scout.catalog.procedural.containers import arc, image_size
 from scout.catalog.procedural.shapes import lathe, sweep
-from scout.catalog.procedural.surface import Part, Surface, rigid, rotation
+from scout.catalog.procedural.surface import Part, Surface, lathe_texels, rigid, rotation
 
 
 def vessel_profile(outer: np.ndarray, wall: float, floor: float) -> np.ndarray:
@@ -52,7 +52,8 @@ def _ceramic(rng: np.random.Generator, profile: np.ndarray, radius: float, color
     h, w = image_size(profile, radius)
     color = tx.random_color(rng, (0.1, 0.8), (0.6, 1.0)) if color is None else color
     lo = rng.uniform(0.2, 0.5)
-    return tx.glaze(rng, w, h, color, [(lo, lo + rng.uniform(0.02, 0.06)), (lo + 0.1, lo + 0.13)])
+    return tx.glaze(rng, w, h, color, [(lo, lo + rng.uniform(0.02, 0.06)), (lo + 0.1, lo + 0.13)],
+                    lathe_texels(profile, h, w))
 
 
 def make_mug(rng: np.random.Generator, variant: int) -> list[Part]:

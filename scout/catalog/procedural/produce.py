@@ -6,7 +6,7 @@ import numpy as np
 
 from scout.catalog.procedural import textures as tx
 from scout.catalog.procedural.shapes import direction_noise, lathe, radial_warp, sweep, unit_directions
-from scout.catalog.procedural.surface import Part, Surface, rigid, rotation
+from scout.catalog.procedural.surface import Part, Surface, lathe_texels, rigid, rotation
 
 
 def polar_profile(radius_fn, rows: int = 64) -> np.ndarray:
@@ -75,10 +75,14 @@ def make_banana(rng: np.random.Generator, variant: int) -> list[Part]:
     return [surface.textured(tx.to_image(rgb))]
 
 
-def _round_fruit(rng: np.random.Generator, radius_fn, radius: float, image: np.ndarray, wobble: float,
+SKIN_SIZE = (256, 512)  # (height, width) of a round fruit's skin image
+
+
+def _round_fruit(rng: np.random.Generator, profile: np.ndarray, radius: float, paint, wobble: float,
                  lobes: float = 0.0, stem_len: float = 0.0) -> list[Part]:
-    surface = lumpy(rng, lathe(polar_profile(radius_fn), 80), wobble, lobes)
-    parts = [surface.textured(image)]
+    """A lathe fruit from its profile, made lumpy, with ``paint(where)`` as skin and an optional stem."""
+    surface = lumpy(rng, lathe(profile, 80), wobble, lobes)
+    parts = [surface.textured(paint(lathe_texels(profile, *SKIN_SIZE)))]
     if stem_len:
         top = surface.vertices[np.argmax(surface.vertices[:, 2] * (np.hypot(*surface.vertices[:, :2].T) < 1e-9))]
         parts.append(stem(rng, top - [0, 0, 0.004], stem_len, 0.0018 * radius / 0.04))
@@ -94,9 +98,13 @@ def make_apple(rng: np.random.Generator, variant: int) -> list[Part]:
 
     red = tx.random_color(rng, (0.7, 0.95), (0.55, 0.85), (-0.03, 0.04))
     other = np.array([0.75, 0.78, 0.25]) if rng.random() < 0.6 else red * 0.6
-    image = tx.skin(rng, 512, 256, [other, red, red * 0.8], streaks=0.12, spots=90,
-                    spot_color=0.5 * red + [0.4, 0.38, 0.25], spot_size=1.8)  # pale lenticels
-    return _round_fruit(rng, radius_fn, r, image, 0.025, lobes=0.03, stem_len=rng.uniform(0.012, 0.02))
+
+    def paint(where: np.ndarray) -> np.ndarray:
+        return tx.skin(rng, SKIN_SIZE[1], SKIN_SIZE[0], [other, red, red * 0.8], streaks=0.12, spots=90,
+                       spot_color=0.5 * red + [0.4, 0.38, 0.25], spot_size=1.8, where=where)  # pale lenticels
+
+    return _round_fruit(rng, polar_profile(radius_fn), r, paint, 0.025, lobes=0.03,
+                        stem_len=rng.uniform(0.012, 0.02))
 
 
 def make_orange(rng: np.random.Generator, variant: int) -> list[Part]:
@@ -107,10 +115,14 @@ def make_orange(rng: np.random.Generator, variant: int) -> list[Part]:
         return r * (1 - 0.05 * np.cos(theta) ** 2) * (1 - dimple(theta, 0, 0.04, 0.15) - dimple(theta, np.pi, 0.03, 0.2))
 
     orange = np.array([0.95, 0.55, 0.1]) * rng.uniform(0.9, 1.05)
-    image = tx.skin(rng, 512, 256, [orange, orange * [1.0, 0.85, 0.6]], pores=0.25, spots=8,
-                    spot_color=np.array([0.5, 0.45, 0.15]))
-    image[:6] = (np.asarray(image[:6], float) * [0.6, 0.7, 0.4]).astype(np.uint8)  # green stem scar at the top
-    return _round_fruit(rng, radius_fn, r, image, 0.012)
+
+    def paint(where: np.ndarray) -> np.ndarray:
+        image = tx.skin(rng, SKIN_SIZE[1], SKIN_SIZE[0], [orange, orange * [1.0, 0.85, 0.6]], pores=0.25, spots=8,
+                        spot_color=np.array([0.5, 0.45, 0.15]), where=where)
+        image[:6] = (np.asarray(image[:6], float) * [0.6, 0.7, 0.4]).astype(np.uint8)  # green stem scar on top
+        return image
+
+    return _round_fruit(rng, polar_profile(radius_fn), r, paint, 0.012)
 
 
 def make_lemon(rng: np.random.Generator, variant: int) -> list[Part]:
@@ -123,8 +135,12 @@ def make_lemon(rng: np.random.Generator, variant: int) -> list[Part]:
         return ellipse * (1 + dimple(theta, 0, -0.12, 0.16) + dimple(theta, np.pi, -0.08, 0.14))
 
     yellow = np.array([1.0, 0.9, 0.2]) * rng.uniform(0.95, 1.02)
-    image = tx.skin(rng, 512, 256, [yellow, np.array([0.95, 0.84, 0.12])], pores=0.12, spots=10)
-    parts = _round_fruit(rng, radius_fn, r, image, 0.015)
+
+    def paint(where: np.ndarray) -> np.ndarray:
+        return tx.skin(rng, SKIN_SIZE[1], SKIN_SIZE[0], [yellow, np.array([0.95, 0.84, 0.12])], pores=0.12,
+                       spots=10, where=where)
+
+    parts = _round_fruit(rng, polar_profile(radius_fn), r, paint, 0.015)
     return [p.transformed(rigid(rotation("y", 90.0 + rng.uniform(-8, 8)))) for p in parts]
 
 
@@ -141,6 +157,6 @@ def make_pear(rng: np.random.Generator, variant: int) -> list[Part]:
     surface = lumpy(rng, surface, 0.02)
     green = np.array([0.62, 0.72, 0.22]) * rng.uniform(0.9, 1.1)
     image = tx.skin(rng, 512, 384, [green, np.array([0.8, 0.75, 0.3])], streaks=0.05, spots=80,
-                    spot_color=np.array([0.55, 0.4, 0.2]))
+                    spot_color=np.array([0.55, 0.4, 0.2]), where=lathe_texels(profile, 384, 512))
     top = surface.vertices[np.argmax(surface.vertices[:, 2])]
     return [surface.textured(image), stem(rng, top - [0, 0, 0.004], rng.uniform(0.015, 0.025), 0.0018)]

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scout.catalog.procedural.surface import Surface, merge_surfaces
+from scout.catalog.procedural.surface import Surface, merge_surfaces, profile_v, rigid
 
 _POLE_EPS = 1e-12
 
@@ -29,12 +29,6 @@ def ring_surface(rings: np.ndarray, v: np.ndarray) -> Surface:
     return Surface(rings.reshape(-1, 3), np.concatenate([upper, lower]), np.stack([uu, vv], -1).reshape(-1, 2))
 
 
-def profile_v(profile: np.ndarray) -> np.ndarray:
-    """Normalised arc length along a 2D profile: the v coordinate a lathe gives each profile point."""
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(profile, axis=0), axis=1))])
-    return arc / arc[-1]
-
-
 def lathe(profile: np.ndarray, segments: int = 64) -> Surface:
     """Surface of revolution about z of a (r, z) profile that starts and ends on the axis (r = 0).
 
@@ -45,9 +39,10 @@ def lathe(profile: np.ndarray, segments: int = 64) -> Surface:
     profile = profile[np.r_[True, np.linalg.norm(np.diff(profile, axis=0), axis=1) > 1e-9]]
     phi = np.linspace(0.0, 2.0 * np.pi, segments + 1)
     r, z = profile[:, :1], profile[:, 1:]
-    rings = np.stack([r * np.cos(phi), r * np.sin(phi), np.broadcast_to(z, r.shape * np.array([1, len(phi)]))], -1)
+    rings = np.stack([r * np.cos(phi), r * np.sin(phi), np.repeat(z, len(phi), axis=1)], -1)
     rings[:, -1] = rings[:, 0]  # the seam column is exactly the first one, so the seam welds
-    return ring_surface(rings, profile_v(profile))
+    surface = ring_surface(rings, profile_v(profile))
+    return Surface(surface.vertices, surface.faces, surface.uv, profile)
 
 
 def sphere(radius: float, rows: int = 48, segments: int = 96) -> Surface:
@@ -194,7 +189,7 @@ def box(size: tuple[float, float, float], subdiv: int = 12, corner_radius: float
     size = np.asarray(size, float)
     params = tuple(_edge_params(length, subdiv, corner_radius) for length in size)
     charts = polycube([(0, 0, 0)], size, axis_params=params)
-    charts = {k: s.transformed(_translation(-size / 2.0)) for k, s in charts.items()}
+    charts = {k: s.transformed(rigid(translation=tuple(-size / 2.0))) for k, s in charts.items()}
     if corner_radius > 0.0:
         charts = {k: s.warped(rounded_box_warp(s.vertices, size / 2.0, corner_radius)) for k, s in charts.items()}
     return charts
@@ -219,8 +214,3 @@ def rounded_box_warp(vertices: np.ndarray, half: np.ndarray, radius: float) -> n
     length = np.linalg.norm(offset, axis=1, keepdims=True)
     return core + radius * offset / np.maximum(length, 1e-12)
 
-
-def _translation(t: np.ndarray) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[:3, 3] = t
-    return matrix

@@ -10,6 +10,7 @@ import colorsys
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+from scipy.ndimage import map_coordinates
 
 _LETTERS = "ABCDEFGHIJKLMNOPRSTUVWZ"
 
@@ -30,6 +31,30 @@ def fractal_noise(rng: np.random.Generator, height: int, width: int, beta: float
     return (noise - noise.mean()) / (noise.std() + 1e-12)
 
 
+def volume_noise(rng: np.random.Generator, where: np.ndarray, beta: float = 2.5, cells: int = 40) -> np.ndarray:
+    """1/f^beta noise of 3D space sampled at the texel positions ``where`` (..., 3); zero mean, unit std.
+
+    Painted from surface positions rather than image pixels, blotches stay round where a lathe's
+    image columns crowd together at the axis (image-space noise turns into a star there).
+    """
+    white = rng.standard_normal((cells,) * 3)
+    f = [np.fft.fftfreq(cells)] * 2 + [np.fft.rfftfreq(cells)]
+    freq = np.sqrt(f[0][:, None, None] ** 2 + f[1][None, :, None] ** 2 + f[2][None, None, :] ** 2)
+    freq[0, 0, 0] = np.inf
+    volume = np.fft.irfftn(np.fft.rfftn(white) * freq ** (-beta / 2.0), s=white.shape)
+    points = where.reshape(-1, 3)
+    lo = points.min(axis=0)
+    coords = (points - lo) / max(float(np.ptp(points, axis=0).max()), 1e-9) * (cells - 1)
+    noise = map_coordinates(volume, coords.T, order=1, mode="grid-wrap").reshape(where.shape[:-1])
+    return (noise - noise.mean()) / (noise.std() + 1e-12)
+
+
+def surface_noise(rng: np.random.Generator, height: int, width: int, beta: float,
+                  where: np.ndarray | None = None) -> np.ndarray:
+    """Low-frequency noise for an image: over 3D texel positions if given, else over the image plane."""
+    return fractal_noise(rng, height, width, beta) if where is None else volume_noise(rng, where, beta)
+
+
 def random_color(rng: np.random.Generator, saturation: tuple[float, float] = (0.5, 1.0),
                  value: tuple[float, float] = (0.5, 1.0), hue: tuple[float, float] = (0.0, 1.0)) -> np.ndarray:
     """RGB in [0, 1] from a random hue/saturation/value in the given ranges."""
@@ -46,10 +71,14 @@ def fill(color: np.ndarray, height: int, width: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(color, float), (height, width, 3)).copy()
 
 
-def weathered(rng: np.random.Generator, rgb: np.ndarray, amount: float = 0.08, grain: float = 0.04) -> np.ndarray:
-    """``rgb`` shaded by low-frequency blotches and fine grain: the surface-unique signal on every texture."""
+def weathered(rng: np.random.Generator, rgb: np.ndarray, amount: float = 0.08, grain: float = 0.04,
+              where: np.ndarray | None = None) -> np.ndarray:
+    """``rgb`` shaded by low-frequency blotches and fine grain: the surface-unique signal on every texture.
+
+    ``where`` (H x W x 3 texel positions, optional) paints the blotches in 3D, see volume_noise.
+    """
     h, w = rgb.shape[:2]
-    blotch = fractal_noise(rng, h, w, beta=2.5)
+    blotch = surface_noise(rng, h, w, 2.5, where)
     fine = fractal_noise(rng, h, w, beta=0.8)
     return np.clip(rgb * (1.0 + amount * blotch[..., None]) + grain * fine[..., None], 0.0, 1.0)
 
@@ -145,13 +174,13 @@ def printed_label(rng: np.random.Generator, width: int, height: int, base: np.nd
 
 
 def brushed_metal(rng: np.random.Generator, width: int, height: int, tint: np.ndarray | None = None,
-                  along_rows: bool = False) -> np.ndarray:
+                  along_rows: bool = False, where: np.ndarray | None = None) -> np.ndarray:
     """Grey metal with fine streaks along the image columns (or rows)."""
     tint = np.array([0.72, 0.73, 0.75]) if tint is None else tint
     stretch = (1.0, 12.0) if along_rows else (12.0, 1.0)
     streak = fractal_noise(rng, height, width, beta=1.5, stretch=stretch)
     rgb = tint * (1.0 + 0.1 * streak[..., None])
-    return to_image(weathered(rng, rgb, 0.06, 0.02))
+    return to_image(weathered(rng, rgb, 0.06, 0.02, where))
 
 
 def wood_grain(rng: np.random.Generator, width: int, height: int, light: np.ndarray | None = None,
@@ -168,9 +197,10 @@ def wood_grain(rng: np.random.Generator, width: int, height: int, light: np.ndar
     return to_image(weathered(rng, rgb, 0.08, 0.02))
 
 
-def plastic(rng: np.random.Generator, width: int, height: int, color: np.ndarray, marks: int = 6) -> np.ndarray:
+def plastic(rng: np.random.Generator, width: int, height: int, color: np.ndarray, marks: int = 6,
+            where: np.ndarray | None = None) -> np.ndarray:
     """Moulded plastic: a colour with soft blotches and a few printed marks and words."""
-    image = Image.fromarray(to_image(weathered(rng, fill(color, height, width), 0.06, 0.03)))
+    image = Image.fromarray(to_image(weathered(rng, fill(color, height, width), 0.06, 0.03, where)))
     draw = ImageDraw.Draw(image)
     ink = _contrast(color)
     for _ in range(marks):
@@ -183,13 +213,14 @@ def plastic(rng: np.random.Generator, width: int, height: int, color: np.ndarray
     return np.asarray(image)
 
 
-def rubber(rng: np.random.Generator, width: int, height: int, tread: int = 24) -> np.ndarray:
+def rubber(rng: np.random.Generator, width: int, height: int, tread: int = 24,
+           where: np.ndarray | None = None) -> np.ndarray:
     """Dark tyre rubber with tread grooves across the rows (v) and a stamped word."""
     v = np.linspace(0, 1, height)[:, None]
     u = np.linspace(0, 1, width)[None, :]
     groove = (np.sin(2 * np.pi * (u * tread + 0.15 * np.sin(2 * np.pi * v * 3))) > 0.6) * (np.abs(v - 0.5) < 0.3)
     rgb = fill([0.12, 0.12, 0.13], height, width) * (1.0 - 0.5 * groove[..., None])
-    image = Image.fromarray(to_image(weathered(rng, rgb, 0.2, 0.03)))
+    image = Image.fromarray(to_image(weathered(rng, rgb, 0.2, 0.03, where)))
     ImageDraw.Draw(image).text((rng.uniform(0, width * 0.7), height * 0.05), random_word(rng),
                                font=font(height * 0.12), fill=(90, 90, 95))
     return np.asarray(image)
@@ -216,7 +247,7 @@ def checker(rng: np.random.Generator, width: int, height: int, cells: tuple[int,
 
 
 def stripes(rng: np.random.Generator, width: int, height: int, colors: list[np.ndarray], count: int,
-            vertical: bool = False, wobble: float = 0.0) -> np.ndarray:
+            vertical: bool = False, wobble: float = 0.0, where: np.ndarray | None = None) -> np.ndarray:
     """Bands of ``colors`` (cycled) across the rows, or the columns if ``vertical``; optionally wavy."""
     yy, xx = np.mgrid[0:height, 0:width] / np.array([height, width])[:, None, None]
     t = xx if vertical else yy
@@ -224,11 +255,11 @@ def stripes(rng: np.random.Generator, width: int, height: int, colors: list[np.n
     t = t + wobble * np.sin(2 * np.pi * (other * 2 + rng.uniform()))
     index = np.floor(t * count).astype(int) % len(colors)
     rgb = np.asarray(colors, float)[index]
-    return to_image(weathered(rng, rgb, 0.06, 0.03))
+    return to_image(weathered(rng, rgb, 0.06, 0.03, where))
 
 
 def glaze(rng: np.random.Generator, width: int, height: int, color: np.ndarray,
-          bands: list[tuple[float, float]]) -> np.ndarray:
+          bands: list[tuple[float, float]], where: np.ndarray | None = None) -> np.ndarray:
     """Glazed ceramic: a colour with speckles and painted bands between the given v ranges, plus dabs."""
     rgb = fill(color, height, width)
     v = 1.0 - (np.arange(height) + 0.5) / height
@@ -238,16 +269,16 @@ def glaze(rng: np.random.Generator, width: int, height: int, color: np.ndarray,
         stamp(rgb, rng.uniform(0, height), rng.uniform(0, width), rng.uniform(3, 12), random_color(rng), soft=False)
     speck = rng.random((height, width)) < 0.004
     rgb[speck] *= 0.4
-    return to_image(weathered(rng, rgb, 0.06, 0.02))
+    return to_image(weathered(rng, rgb, 0.06, 0.02, where))
 
 
 def skin(rng: np.random.Generator, width: int, height: int, colors: list[np.ndarray], pores: float = 0.0,
-         streaks: float = 0.0, spots: int = 0, spot_color: np.ndarray | None = None, spot_size: float = 4.0
-         ) -> np.ndarray:
+         streaks: float = 0.0, spots: int = 0, spot_color: np.ndarray | None = None, spot_size: float = 4.0,
+         where: np.ndarray | None = None) -> np.ndarray:
     """Fruit skin: mottled blend of ``colors``, optional pores, streaks along v, and spots up to ``spot_size`` px."""
     rgb = fill(colors[0], height, width)
     for color in colors[1:]:
-        rgb = mix(rgb, color, 0.5 + 0.5 * fractal_noise(rng, height, width, beta=3.0))
+        rgb = mix(rgb, color, 0.5 + 0.5 * surface_noise(rng, height, width, 3.0, where))
     if streaks:
         streak = fractal_noise(rng, height, width, beta=2.0, stretch=(10.0, 1.0))
         rgb *= 1.0 + streaks * streak[..., None]
@@ -257,7 +288,20 @@ def skin(rng: np.random.Generator, width: int, height: int, colors: list[np.ndar
     dark = np.array([0.3, 0.2, 0.08]) if spot_color is None else spot_color
     for _ in range(spots):
         stamp(rgb, rng.uniform(0, height), rng.uniform(0, width), rng.uniform(1.0, spot_size), dark)
-    return to_image(weathered(rng, rgb, 0.05, 0.02))
+    return to_image(weathered(rng, rgb, 0.05, 0.02, where))
+
+
+def blur_rows(image: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """Circular box blur of each image row over ``widths[row]`` pixels (1 = unchanged), wrapping in u."""
+    out = image.copy()
+    w = image.shape[1]
+    for row in np.flatnonzero(widths > 1):
+        k = int(min(widths[row], w))
+        line = np.concatenate([image[row], image[row]]).astype(float)
+        sums = np.cumsum(np.concatenate([np.zeros((1, line.shape[1])), line]), axis=0)
+        start = (np.arange(w) - k // 2) % w
+        out[row] = ((sums[start + k] - sums[start]) / k + 0.5).astype(np.uint8)
+    return out
 
 
 def sphere_directions(height: int, width: int) -> np.ndarray:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from scout.catalog.procedural import textures as tx
-from scout.catalog.procedural.containers import arc, paste_rows
-from scout.catalog.procedural.shapes import FACE_NAMES, box, lathe, profile_v, sweep
-from scout.catalog.procedural.surface import Part, Surface, rigid, rotation
+from scout.catalog.procedural.containers import arc
+from scout.catalog.procedural.shapes import FACE_NAMES, box, lathe, sweep
+from scout.catalog.procedural.surface import Part, Surface, lathe_texels, profile_v, rigid, rotation
 
 
 def textured_box(rng: np.random.Generator, size: tuple[float, float, float], corner: float, painter,
@@ -49,7 +49,7 @@ def make_hammer(rng: np.random.Generator, variant: int) -> list[Part]:
     face = np.array([[0.0, 0.0], [face_r, 0.0], *arc((face_r, 0.003), 0.003, -90, 0, 4)[1:],
                      [face_r + 0.003, 0.022], [0.0, 0.024]])
     striker = lathe(face, 32).transformed(rigid(rotation("x", -90.0), (x_head, 0.3 * head_len, 0.0)))
-    parts.append(striker.textured(tx.brushed_metal(rng, 256, 128)))
+    parts.append(striker.textured(tx.brushed_metal(rng, 256, 128, where=lathe_texels(face, 128, 256))))
     a = np.linspace(0.0, 1.0, 16)
     claw_path = np.stack([x_head - 0.6 * head * a ** 2, -0.2 * head_len - 0.35 * head_len * a, 0.0 * a], -1)
     claw_section = np.stack([0.45 * np.cos(psi), np.sin(psi)], -1)
@@ -76,10 +76,11 @@ def make_drill(rng: np.random.Generator, variant: int) -> list[Part]:
                         [body_r, 0.6 * body_l], [0.75 * body_r, body_l], [0.0, body_l]])
     x0 = -0.35 * body_l
     body = x_lathe(profile, 48).transformed(rigid(translation=(x0, 0.0, z_body)))
-    parts.append(body.textured(tx.plastic(rng, 512, 256, color, marks=10)))
+    parts.append(body.textured(tx.plastic(rng, 512, 256, color, marks=10, where=lathe_texels(profile, 256, 512))))
     chuck = np.array([[0.0, 0.0], [0.018, 0.0], [0.018, 0.03], [0.012, 0.045], [0.0, 0.045]])
     chuck_part = x_lathe(chuck, 48).transformed(rigid(translation=(x0 + body_l - 0.005, 0.0, z_body)))
-    parts.append(chuck_part.textured(tx.brushed_metal(rng, 256, 128, np.array([0.3, 0.3, 0.32]))))
+    parts.append(chuck_part.textured(tx.brushed_metal(rng, 256, 128, np.array([0.3, 0.3, 0.32]),
+                                                      where=lathe_texels(chuck, 128, 256))))
     bit = np.array([[0.0, 0.0], [0.003, 0.0], [0.003, 0.05], [0.0, 0.056]])
     bit_part = x_lathe(bit, 16).transformed(rigid(translation=(x0 + body_l + 0.035, 0.0, z_body)))
     parts.append(bit_part.textured(tx.brushed_metal(rng, 64, 128)))
@@ -108,14 +109,14 @@ def make_screwdriver(rng: np.random.Generator, variant: int) -> list[Part]:
     tip = np.clip((p[:, 2] - (end - 0.012)) / 0.012, 0, 1)  # flatten the last 12 mm into a blade
     sx, sy = flutes * (1.0 - 0.7 * tip), flutes * (1.0 + 0.6 * tip)
     surface = surface.warped(p * np.stack([sx, sy, np.ones_like(sx)], -1))
-    v = profile_v(profile)
     h, w = 768, 256
-    image = tx.brushed_metal(rng, w, h, along_rows=False)
-    handle_v = v[len(profile) - 5]
+    where = lathe_texels(profile, h, w)
+    metal = tx.brushed_metal(rng, w, h, where=where)
     color = tx.random_color(rng, (0.7, 1.0), (0.5, 0.9))
-    grip = tx.stripes(rng, w, 256, [color, color * 0.5, np.array([0.1, 0.1, 0.1])], int(rng.integers(3, 7)),
-                      vertical=True, wobble=0.02)
-    image = paste_rows(image, grip, 0.0, handle_v)
+    grip = tx.stripes(rng, w, h, [color, color * 0.5, np.array([0.1, 0.1, 0.1])], int(rng.integers(3, 7)),
+                      vertical=True, wobble=0.02, where=where)
+    on_handle = 1.0 - (np.arange(h) + 0.5) / h <= profile_v(profile)[len(profile) - 5]  # rows up to the ferrule
+    image = np.where(on_handle[:, None, None], grip, metal)
     return [surface.textured(image).transformed(rigid(rotation("y", 90.0)))]
 
 

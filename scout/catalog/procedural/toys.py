@@ -7,7 +7,7 @@ from PIL import Image, ImageDraw
 
 from scout.catalog.procedural import textures as tx
 from scout.catalog.procedural.shapes import FACE_NAMES, lathe, polycube, sphere, sweep
-from scout.catalog.procedural.surface import Part, rigid, rotation
+from scout.catalog.procedural.surface import Part, lathe_texels, rigid, rotation
 from scout.catalog.procedural.tools import textured_box
 
 TETROMINOES = {  # row- and column-convex pieces, so each face direction's UV chart is one-to-one
@@ -76,7 +76,7 @@ def make_car(rng: np.random.Generator, variant: int) -> list[Part]:
         for sy in (-1, 1):
             wheel = lathe(tyre, 48).transformed(rigid(rotation("x", 90.0),
                                                       (sx * 0.32 * length, sy * (0.5 * width - 0.1 * wheel_r), wheel_r)))
-            parts.append(wheel.textured(tx.rubber(rng, 256, 96)))
+            parts.append(wheel.textured(tx.rubber(rng, 256, 96, where=lathe_texels(tyre, 96, 256))))
     return parts
 
 
@@ -103,11 +103,13 @@ def make_tetromino(rng: np.random.Generator, variant: int) -> list[Part]:
     return [Part(tuple(faces)).transformed(rigid(rotation("z", rng.uniform(0, 360))))]
 
 
-def face_print(rng: np.random.Generator, width: int, height: int, skin: np.ndarray, hair: np.ndarray) -> np.ndarray:
+def face_print(rng: np.random.Generator, width: int, height: int, skin: np.ndarray, hair: np.ndarray,
+               radius: float) -> np.ndarray:
     """Equirectangular head texture: skin, hair cap, two eyes and a smile, facing -x (u = 0.5)."""
     rgb = tx.fill(skin, height, width)
     rgb[: int(0.3 * height)] = hair
-    image = Image.fromarray(tx.to_image(tx.weathered(rng, rgb, 0.05, 0.02)))
+    where = tx.sphere_directions(height, width) * radius
+    image = Image.fromarray(tx.to_image(tx.weathered(rng, rgb, 0.05, 0.02, where)))
     draw = ImageDraw.Draw(image)
     ey, r = 0.45 * height, 0.04 * height
     for ex in (0.44 * width, 0.56 * width):
@@ -133,16 +135,19 @@ def make_figure(rng: np.random.Generator, variant: int) -> list[Part]:
                              leg_h + torso_h * (0.9 - 0.75 * t)], -1)
         arm = sweep(arm_path, np.full(10, 0.0045 * s), segments=16)
         parts.append(arm.textured(tx.plastic(rng, 64, 160, shirt, marks=1)))
-    torso = np.array([[0.0, 0.0], [0.016, 0.0], [0.018, 0.35], [0.017, 0.8], [0.01, 1.0], [0.0, 1.0]]) * [s, torso_h]
-    torso = lathe(torso, 40).transformed(rigid(translation=(0.0, 0.0, leg_h - 0.002 * s)))
+    torso_profile = np.array([[0.0, 0.0], [0.016, 0.0], [0.018, 0.35], [0.017, 0.8], [0.01, 1.0], [0.0, 1.0]])
+    torso_profile = torso_profile * [s, torso_h]
+    torso = lathe(torso_profile, 40).transformed(rigid(translation=(0.0, 0.0, leg_h - 0.002 * s)))
     parts.append(torso.textured(tx.stripes(rng, 256, 128, [shirt, shirt * 0.6, np.ones(3) * 0.95],
-                                           int(rng.integers(3, 8)), wobble=0.03)))
+                                           int(rng.integers(3, 8)), wobble=0.03,
+                                           where=lathe_texels(torso_profile, 128, 256))))
     head_z = leg_h + torso_h + 0.8 * head_r
     head = sphere(head_r, 24, 48).transformed(rigid(rotation("z", 180.0), (0.0, 0.0, head_z)))  # face to +x
-    parts.append(head.textured(face_print(rng, 256, 128, skin_tone, hair)))
+    parts.append(head.textured(face_print(rng, 256, 128, skin_tone, hair, head_r)))
     brim_r = head_r * rng.uniform(1.1, 1.5)
-    hat = np.array([[0.0, 0.0], [brim_r, 0.0], [brim_r, 0.003], [0.8 * head_r, 0.004], [0.75 * head_r, 0.016],
-                    [0.0, 0.017]]) * [1.0, s]
-    hat = lathe(hat, 48).transformed(rigid(translation=(0.0, 0.0, head_z + 0.55 * head_r)))
-    parts.append(hat.textured(tx.plastic(rng, 256, 64, tx.random_color(rng), marks=2)))
+    hat_profile = np.array([[0.0, 0.0], [brim_r, 0.0], [brim_r, 0.003], [0.8 * head_r, 0.004],
+                            [0.75 * head_r, 0.016], [0.0, 0.017]]) * [1.0, s]
+    hat = lathe(hat_profile, 48).transformed(rigid(translation=(0.0, 0.0, head_z + 0.55 * head_r)))
+    parts.append(hat.textured(tx.plastic(rng, 256, 64, tx.random_color(rng), marks=2,
+                                         where=lathe_texels(hat_profile, 64, 256))))
     return parts
