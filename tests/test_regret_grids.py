@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from scout.errors import InvalidInputError
-from scout.routing.evaluate import evaluate_seed, to_utility
+from scout.routing.base import to_utility
+from scout.routing.evaluate import evaluate_seed
 from scout.routing.grids import CostGrid, build_grid, grid_c, grid_c0, grid_c_dep
 from scout.routing.regret import grid_regret, regret_at_cost
 from scout.routing.scalability import (

@@ -215,3 +215,10 @@ def test_runtime_imports_without_pipeline_packages():
             "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_non_finite_metadata_is_refused_before_writing(tmp_path, data):
+    meta = ArtifactMeta("synthetic", "0", model_costs={"model0": {"latency_s": float("nan")}})
+    with pytest.raises(ArtifactError, match="finite"):
+        save_router(fitted("mean", data), tmp_path / "r", meta)
+    assert not any(tmp_path.iterdir())

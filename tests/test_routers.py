@@ -286,3 +286,21 @@ def test_view_invariant_estimators_learn_object_scores(data):
         predicted = scorer.fit(train.X, train.S[:, 4], train.objects).predict(test.X)
         assert np.abs(predicted - truth).mean() < mean_error, scorer.kind
     assert np.all(FixedScore(0.2).predict(test.X) == 0.2)
+
+
+@pytest.mark.parametrize("name", ["scout", "lr", "knn", "mean"])
+def test_higher_is_better_scores_give_the_same_utilities_shifted(fitted, data, name):
+    """With S' = 1 - S (higher is better) every utility is u + 1: direction and SCOUT's log-space shift agree."""
+    train, test = data
+    router = make_router(name, **FAST.get(name, {})).fit(
+        train.X, 1.0 - train.S, train.objects, train.categories, train.kinds, True, seed=0, names=train.names)
+    np.testing.assert_allclose(router.predict_utilities(test.X), fitted[name].predict_utilities(test.X) + 1.0,
+                               rtol=0, atol=1e-5)
+
+
+def test_fit_without_categories_skips_smoothing(data):
+    train, test = data
+    no_tags = make_router("scout-nodc", **FAST["scout-nodc"]).fit(
+        train.X, train.S, train.objects, None, train.kinds, False, seed=0, names=train.names)
+    unsmoothed = fit("scout-nodc", train, smoothing=False)
+    np.testing.assert_array_equal(no_tags.predict_utilities(test.X), unsmoothed.predict_utilities(test.X))

@@ -98,8 +98,15 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
         "arrays_file": ARRAYS_FILE,
         "arrays_sha256": file_sha256(str(arrays_path)),
     }
+    try:
+        text = json.dumps(document, indent=1, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise ArtifactError(f"cannot write {path}: the router state or metadata holds a value JSON cannot store "
+                            f"({exc}); model costs and hyper-parameters must be finite numbers, strings or lists") \
+            from exc
     with open(tmp / ROUTER_JSON, "w") as fh:
-        json.dump(document, fh, indent=1, allow_nan=False)
+        fh.write(text)
         fh.flush()
         os.fsync(fh.fileno())
     with open(arrays_path, "rb+") as fh:

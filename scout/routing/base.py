@@ -192,10 +192,13 @@ class Router(ABC):
         return [j for j, c in enumerate(self.columns)
                 if self.couples_view_invariant or c.kind == VIEWPOINT_DEPENDENT]
 
-    def fit(self, X: np.ndarray, S: np.ndarray, objects: np.ndarray, categories: np.ndarray,
+    def fit(self, X: np.ndarray, S: np.ndarray, objects: np.ndarray, categories: np.ndarray | None,
             kinds: Sequence[str], higher_is_better: bool, seed: int = 0,
             names: Sequence[str] | None = None) -> "Router":
-        """Train on features X (n x d) and raw scores S (n x k); ``names`` default to m0..m{k-1}."""
+        """Train on features X (n x d) and raw scores S (n x k); ``names`` default to m0..m{k-1}.
+
+        ``categories`` (one tag per row, None for unknown) drive tag smoothing; None means no tags at all.
+        """
         X = check_features(X)
         S = np.asarray(S, dtype=np.float64)
         n = X.shape[0]
@@ -221,7 +224,8 @@ class Router(ABC):
         data = TrainingData(X=X, S=S[:, learned], U=to_utility(S[:, learned], self.higher_is_better),
                             kinds=tuple(kinds[j] for j in learned),
                             objects=_as_str_array(objects, n, "objects"),
-                            categories=_as_str_array(categories, n, "categories"),
+                            categories=(np.full(n, None, dtype=object) if categories is None
+                                        else _as_str_array(categories, n, "categories")),
                             higher_is_better=self.higher_is_better, seed=int(seed))
         self._fit_learned(data)
         self._scorers = {}

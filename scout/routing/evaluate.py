@@ -14,33 +14,21 @@ import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from scout.errors import InvalidInputError
+from scout.routing.base import VIEW_INVARIANT, Router, to_utility
 from scout.routing.deferral import (
     FAMILIES, DeferralCurve, deferral_curve, paper_family, sweep_family, utility_bounds,
     zero_router_aiq_routerbench,
 )
-from scout.routing.grids import (
-    SUBSPACES, VIEW_INVARIANT, build_grid, check_kinds, dependent_columns, invariant_columns, kind_names,
-)
+from scout.routing.grids import SUBSPACES, build_grid, check_kinds, dependent_columns, invariant_columns, kind_names
 from scout.routing.regret import grid_regret
 from scout.routing.splits import make_split
 
-C0_ONLY_ROUTERS = frozenset({"zooter", "routerdc"})  # trained on a fixed choice, no cost at inference
-
-
-class Router(Protocol):
-    """What the protocol needs of a router (scout.routing.base.Router satisfies it)."""
-
-    def fit(self, X: np.ndarray, S: np.ndarray, objects: np.ndarray, categories: np.ndarray | None,
-            kinds: Sequence[str], higher_is_better: bool, seed: int) -> "Router": ...
-
-    def predict_utilities(self, X: np.ndarray) -> np.ndarray: ...
-
-
+C0_ONLY_ROUTERS = frozenset({"zooter", "routerdc"})  # fallback when a router has no `cost_aware` flag
 RouterFactory = Callable[..., Router]  # factory(name, **overrides), e.g. partial(make_router, metric="dcd")
 
 
@@ -111,12 +99,6 @@ class SeedResult:
 def _json_float(value: float) -> float | None:
     """A float for JSON (None for NaN or inf, which JSON cannot hold)."""
     return float(value) if math.isfinite(value) else None
-
-
-def to_utility(S: np.ndarray, higher_is_better: bool) -> np.ndarray:
-    """u = S for higher-better metrics, −S for lower-better ones (the reference's convert_to_utility)."""
-    S = np.asarray(S, dtype=np.float64)
-    return S.copy() if higher_is_better else -S
 
 
 def with_scanner(S: np.ndarray, kinds: Sequence[object], model_names: Sequence[str],

@@ -13,9 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from scout.errors import InvalidInputError
+from scout.routing.base import VIEW_INVARIANT, VIEWPOINT_DEPENDENT
 
-VIEWPOINT_DEPENDENT = "viewpoint_dependent"
-VIEW_INVARIANT = "view_invariant"
 SUBSPACES = ("c0", "c", "c_dep")
 
 

@@ -9,7 +9,7 @@ every earlier column l has s_l − c_l < s_j − g and every later one has s_l �
 number of grid vectors where (j, g) wins is a product of per-column counts. Weighting (u_j − g) by
 these counts under s = u gives E[max_j(u − c)], under s = û gives E[u_ĵ − c_ĵ]. Comparisons use the
 same float differences as the enumeration, so the result equals it up to summation rounding.
-Hand-written for speed (numpy broadcasting over rows and grid values).
+Hand-written for speed: one sort of the row's grid entries and k cumulative sums, vectorised over rows.
 """
 
 from __future__ import annotations

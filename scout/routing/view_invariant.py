@@ -77,7 +77,7 @@ class TrainingMeanScore(FixedScore):
         super().__init__(value)
 
     def fit(self, X: np.ndarray, scores: np.ndarray, objects: np.ndarray) -> "TrainingMeanScore":
-        _, per_object = _object_means(X, scores, objects)
+        _, per_object = _object_means(None, scores, objects)
         self.value = float(per_object.mean())
         return self
 
@@ -86,14 +86,18 @@ def _columns(X: np.ndarray, columns: list[int] | None) -> np.ndarray:
     return X if columns is None else np.asarray(X)[:, columns]
 
 
-def _object_means(X: np.ndarray, scores: np.ndarray, objects: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Features and scores averaged per object: a scanner's input is the object, not a view."""
+def _object_means(X: np.ndarray | None, scores: np.ndarray, objects: np.ndarray
+                  ) -> tuple[np.ndarray | None, np.ndarray]:
+    """Features (unless X is None) and scores averaged per object: a scanner's input is the object, not a view."""
     _, inverse = np.unique(np.asarray(objects, dtype=str), return_inverse=True)
-    counts = np.bincount(inverse).astype(np.float64)
-    feats = np.zeros((len(counts), X.shape[1]), dtype=np.float64)
-    np.add.at(feats, inverse, X)
-    sums = np.bincount(inverse, weights=np.asarray(scores, dtype=np.float64))
-    return feats / counts[:, None], sums / counts
+    order = np.argsort(inverse, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(inverse[order]) != 0])
+    counts = np.diff(np.r_[starts, len(order)]).astype(np.float64)
+    values = np.add.reduceat(np.asarray(scores, dtype=np.float64)[order], starts) / counts
+    if X is None:
+        return None, values
+    feats = np.add.reduceat(np.asarray(X)[order], starts, axis=0).astype(np.float64) / counts[:, None]
+    return feats, values
 
 
 class ObjectRidgeScore(ViewInvariantScore):

@@ -1,0 +1,193 @@
+"""``lathe``: a surface of revolution about a vertical (gravity) axis, from the silhouette alone.
+
+For a candidate axis standing on the support plane, every horizontal slice gets the largest circle
+whose projection stays inside the (hole-filled) mask: the visual hull restricted to solids of
+revolution. The axis is the farthest candidate whose solid's outline still reaches the silhouette's
+boundary (nearer axes explain it too, with thinner solids; farther ones cannot). One view cannot tell a flat top from a cone whose slope matches the viewing elevation, so the profile is cut
+where it starts to follow that slope (flat-top prior). Strong on cans, bottles, bowls and balls seen
+from the side; weak from the top and on boxes and tools.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+from scipy.ndimage import binary_erosion, binary_fill_holes, median_filter
+
+from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
+from scout.reconstruct.partial_cloud import camera_center, horizontal_view_direction, object_mask, pixel_rays
+
+LEVELS = 48  # horizontal slices of the profile
+ANGLES = 24  # points tested on each slice's circle
+BISECTIONS = 8  # radius resolution: max_radius / 2**8
+BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candidate
+SECTIONS = 48  # facets around the output solid
+PLATEAU_TOLERANCE = 0.01  # boundary miss (share of the radius bound) still counted as explained
+
+
+class _Silhouette:
+    """The hole-filled mask, a fixed sample of its pixel rays and the camera, for scoring axis candidates."""
+
+    def __init__(self, view: ViewInput, seed: int) -> None:
+        self.view = view
+        self.mask = binary_fill_holes(object_mask(view))
+        vs, us = np.nonzero(self.mask)
+        if len(us) < 10:
+            raise ReconstructionError(f"lathe: the mask has {len(us)} pixels; too few to fit a profile")
+        self.us, self.vs = us, vs
+        bvs, bus = np.nonzero(self.mask & ~binary_erosion(self.mask))
+        pick = np.random.default_rng(seed).choice(len(bus), min(BOUNDARY_RAYS, len(bus)), replace=False)
+        self.rays = pixel_rays(view, bus[pick], bvs[pick])
+        self.eye = camera_center(view)
+        self.world_to_cam = np.linalg.inv(view.cam_to_world)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether world points (..., 3) project in front of the camera onto mask pixels."""
+        cam = points @ self.world_to_cam[:3, :3].T + self.world_to_cam[:3, 3]
+        z = cam[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.floor(cam[..., 0] / z * self.view.K[0, 0] + self.view.K[0, 2])
+            v = np.floor(cam[..., 1] / z * self.view.K[1, 1] + self.view.K[1, 2])
+        ok = (z > 1e-6) & (u >= 0) & (u < self.view.width) & (v >= 0) & (v < self.view.height)
+        result = np.zeros(points.shape[:-1], dtype=bool)
+        result[ok] = self.mask[v[ok].astype(np.int64), u[ok].astype(np.int64)]
+        return result
+
+    def carve(self, axes: np.ndarray, heights: np.ndarray, max_radius: float) -> np.ndarray:
+        """Profiles (C, H): per axis candidate and height, the largest circle projecting inside the mask.
+
+        The mask is hole-filled, so a circle inside it means the whole disc is inside, and concentric
+        circles are nested: the fit is monotone in the radius and bisection finds it.
+        """
+        angles = np.linspace(0.0, 2.0 * math.pi, ANGLES, endpoint=False)
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (A, 2)
+        centres = np.concatenate([np.broadcast_to(axes[:, None, :], (len(axes), len(heights), 2)),
+                                  np.broadcast_to(heights[None, :, None], (len(axes), len(heights), 1))], axis=2)
+        low = np.zeros(centres.shape[:2])
+        high = np.full(centres.shape[:2], max_radius)
+        axis_inside = self.inside(centres)
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (low + high)
+            points = centres[:, :, None, :].copy()
+            points = np.broadcast_to(points, (*centres.shape[:2], ANGLES, 3)).copy()
+            points[..., :2] += mid[..., None, None] * ring
+            fits = self.inside(points).all(axis=2)
+            low = np.where(fits, mid, low)
+            high = np.where(fits, high, mid)
+        return np.where(axis_inside, low, 0.0)
+
+    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray) -> np.ndarray:
+        """Per candidate, how far (metres, mean) the silhouette's boundary rays pass outside its solid.
+
+        The solid's silhouette should reach the mask boundary everywhere, so the boundary rays should
+        graze it; interior rays say nothing, since every candidate covers the mask's middle.
+        """
+        dz = self.rays[:, 2]
+        safe = np.where(np.abs(dz) < 1e-9, 1e-9, dz)
+        t = (heights[None, :] - self.eye[2]) / safe[:, None]  # (N, H) ray parameter at each slice
+        # float32: this is the model's hot loop (candidates x rays x slices)
+        points = (self.eye[:2] + t[..., None] * self.rays[:, None, :2]).astype(np.float32)  # (N, H, 2)
+        offsets = points[None] - axes[:, None, None, :].astype(np.float32)  # (C, N, H, 2)
+        gap = np.sqrt(np.einsum("cnhk,cnhk->cnh", offsets, offsets)) - profiles[:, None, :].astype(np.float32)
+        gap = np.where((t[None] > 0) & (profiles[:, None, :] > 0), gap, np.inf)
+        return np.clip(gap.min(axis=2), 0.0, None).mean(axis=1)
+
+
+def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> int:
+    """Index of the top slice: where r(z) + slope*z first reaches its plateau (the ambiguous cone starts)."""
+    occupied = np.nonzero(profile > 0)[0]
+    top = int(occupied[-1])
+    reach = profile[: top + 1] + slope * heights[: top + 1]
+    tolerance = 0.02 * profile.max() + slope * (heights[1] - heights[0])
+    return max(1, int(np.nonzero(reach >= reach.max() - tolerance)[0][0]))
+
+
+class LatheModel(ViewpointModel):
+    spec = ModelSpec(
+        name="lathe", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        inputs=("rgb", "mask", "K", "cam_to_world"),
+        declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
+        timeout_s=60.0,
+        description="surface of revolution about a vertical axis fitted to the silhouette",
+    )
+
+    def reconstruct(self, view: ViewInput, seed: int = 0) -> trimesh.Trimesh:
+        sil = _Silhouette(view, seed)
+        forward = horizontal_view_direction(view)[:2]
+        lateral = np.array([-forward[1], forward[0]])
+        contact = self._front_contact(sil)
+        distance = float(np.linalg.norm(np.append(contact, 0.0) - sil.eye))
+        span_px = max(np.ptp(sil.us), np.ptp(sil.vs)) + 1
+        max_radius = 0.6 * span_px * distance / view.K[0, 0]
+        heights = np.linspace(0.0, self._max_height(sil, contact, max_radius), LEVELS)
+
+        def misses(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            axes = contact + offsets[:, :1] * forward + offsets[:, 1:] * lateral
+            profiles = sil.carve(axes, heights, max_radius)
+            return sil.miss(axes, heights, profiles), axes, profiles
+
+        # The axis lies behind the front contact (t >= 0) near its line of sight (s ~ 0). Boundary rays
+        # fix s sharply; along t every axis up to the true one explains the outline (a nearer axis gets
+        # a thinner, leaning solid), the farther ones do not: take the farthest axis that explains it.
+        ts = np.linspace(0.0, 1.4 * max_radius, 8)
+        s_step = max_radius / 8.0
+        lateral_offsets = np.arange(-2, 3) * s_step
+        for _ in range(3):
+            grid = np.array([(t, s) for s in lateral_offsets for t in ts])
+            scores = misses(grid)[0].reshape(len(lateral_offsets), len(ts)).min(axis=1)
+            best_s = lateral_offsets[int(np.argmin(scores))]
+            s_step /= 2.0
+            lateral_offsets = best_s + np.array([-s_step, 0.0, s_step])
+        ts = np.linspace(0.0, 1.4 * max_radius, 28)
+        scores, axes, profiles = misses(np.stack([ts, np.full_like(ts, best_s)], axis=1))
+        if not np.isfinite(scores.min()):
+            raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
+        explained = scores <= scores.min() + PLATEAU_TOLERANCE * max_radius
+        last = int(np.argmin(scores))
+        while last + 1 < len(ts) and explained[last + 1]:
+            last += 1
+        axis_xy, profile = axes[last], profiles[last]
+        if not np.any(profile > 0):
+            raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
+        return self._solid(sil, axis_xy, heights, median_filter(profile, size=3, mode="nearest"))
+
+    @staticmethod
+    def _front_contact(sil: _Silhouette) -> np.ndarray:
+        """Where the ray through the lowest silhouette pixel meets the support plane z = 0."""
+        bottom = sil.vs.max()
+        cols = sil.us[sil.vs == bottom]
+        ray = pixel_rays(sil.view, np.array([np.median(cols)]), np.array([bottom]))[0]
+        if ray[2] > -1e-3:
+            raise ReconstructionError("lathe: the camera does not look down onto the support plane "
+                                      f"(ray z-component {ray[2]:.3g}); the object's base cannot be placed")
+        return (sil.eye + (-sil.eye[2] / ray[2]) * ray)[:2]
+
+    @staticmethod
+    def _max_height(sil: _Silhouette, contact: np.ndarray, max_radius: float) -> float:
+        """Upper bound of the object's height: the top silhouette ray's height over the axis range, capped."""
+        top = sil.vs.min()
+        cols = sil.us[sil.vs == top]
+        ray = pixel_rays(sil.view, np.array([np.median(cols)]), np.array([top]))[0]
+        near = np.linalg.norm(contact - sil.eye[:2])
+        reach = np.array([near, near + 2.0 * max_radius])
+        height = (sil.eye[2] + ray[2] * reach / max(np.linalg.norm(ray[:2]), 1e-6)).max()
+        return float(np.clip(height, 0.2 * max_radius, 6.0 * max_radius))
+
+    @staticmethod
+    def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray) -> trimesh.Trimesh:
+        offset = sil.eye - np.array([axis_xy[0], axis_xy[1], 0.5 * heights[-1]])
+        elevation = math.atan2(offset[2], np.linalg.norm(offset[:2]))
+        slope = 1.0 / math.tan(max(elevation, math.radians(1.0)))
+        top = _flat_top(heights, profile, slope)
+        radius = np.maximum(profile[: top + 1], 0.02 * profile.max())
+        line = np.concatenate([[[0.0, 0.0]], np.stack([radius, heights[: top + 1]], axis=1),
+                               [[0.0, heights[top]]]])
+        solid = trimesh.creation.revolve(line, sections=SECTIONS)
+        solid.apply_translation([axis_xy[0], axis_xy[1], 0.0])
+        return solid
+
+
+def models() -> list[ViewpointModel]:
+    return [LatheModel()]
