@@ -107,19 +107,21 @@ def generate(
     workers: int = typer.Option(2, help="Local Dask worker processes when no --dask-address."),
 ) -> None:
     """Render every missing view (ANTI JOIN against the warehouse), fanned out per object on Dask."""
-    from flows.generate import generate_flow, plan_generate
+    from flows.generate import generate_flow, plan_generate, plan_ingest
     from flows.run import run_flow
     from scout.errors import ScoutError
     protocols, lightings = split_list(protocol), split_list(lighting)
     wh = warehouse()
     try:
         plan = plan_generate(wh, dataset, protocols, lightings, size, size, limit=limit)
+        real = plan_ingest(wh, dataset, limit)
     except ScoutError as exc:
         fail(str(exc))
-    if not plan:
+    if not plan and not real:
         console.print("generate: up to date (0 views missing)")
         return
-    console.print(f"generate: {sum(len(c) for _, c in plan)} views missing on {len(plan)} objects")
+    console.print(f"generate: {sum(len(c) for _, c in plan)} views to render on {len(plan)} objects,"
+                  f" {sum(len(ids) for _, _, ids in real)} real captures to ingest")
     summary = run_flow(generate_flow, State.data_dir, dask_address, workers, protocols=protocols,
                        lightings=lightings, dataset=dataset, width=size, height=size, limit=limit)
     report_summary(summary)

@@ -11,11 +11,12 @@ from flows.collect import collect_rows
 
 from scout.ids import view_id
 from scout.render.camera import protocol_views
+from tasks.ingest import ingest_object_views
 from tasks.render import render_object_views
 from warehouse import Warehouse
 from warehouse.plan import missing_views, valid_objects
 
-RENDERABLE_SOURCES_SQL = "SELECT dataset FROM datasets WHERE source NOT IN ('npz', 'bigbird')"
+RENDERABLE_SOURCES_SQL = "SELECT dataset FROM datasets WHERE source <> 'npz'"
 
 
 def renderer_config(width: int, height: int, fov_y_deg: float) -> str:
@@ -44,16 +45,44 @@ def plan_generate(wh: Warehouse, dataset: str | None, protocols: list[str], ligh
     return [(o, by_object[o["object_id"]]) for o in objects if o["object_id"] in by_object]
 
 
+def plan_ingest(wh: Warehouse, dataset: str | None = None, limit: int | None = None
+                ) -> list[tuple[dict, str, dict[str, str]]]:
+    """(object, dataset root, {capture config: view_id}) for real BigBIRD captures not yet stored as views."""
+    from scout.catalog.bigbird import bigbird_views
+    from scout.catalog.mesh_io import uri_to_path
+    from tasks.ingest import REAL_PROTOCOL, object_record, real_view_config
+
+    roots = dict(wh.rows("SELECT dataset, root_uri FROM datasets WHERE source = 'bigbird'"))
+    objects = [o for o in valid_objects(wh, dataset) if o["dataset"] in roots]
+    objects = objects[:limit] if limit is not None else objects
+    meta = dict(wh.rows("SELECT object_id, source_meta FROM objects"))
+    plan = []
+    for obj in objects:
+        root = str(uri_to_path(roots[obj["dataset"]]))
+        captures = bigbird_views(root, object_record({**obj, "source_meta": meta.get(obj["object_id"])}))
+        expected = [{"view_id": view_id(obj["object_id"], REAL_PROTOCOL, v.elevation, v.azimuth, "real",
+                                        real_view_config(v.camera, v.angle)),
+                     "config": real_view_config(v.camera, v.angle)} for v in captures]
+        missing = missing_views(wh, expected)
+        if missing:
+            plan.append(({**obj, "source_meta": meta.get(obj["object_id"])}, root,
+                         {m["config"]: m["view_id"] for m in missing}))
+    return plan
+
+
 @flow(name="generate", log_prints=True)
 def generate_flow(data_dir: str, protocols: list[str], lightings: list[str], dataset: str | None = None,
                   width: int = 256, height: int = 256, fov_y_deg: float = 40.0, limit: int | None = None) -> dict:
-    """Render every missing (object, protocol view, lighting) cell and insert the view rows in one transaction."""
+    """Render every missing (object, protocol view, lighting) cell, ingest missing real (BigBIRD) captures,
+    and insert the view rows in one transaction."""
     start = time.perf_counter()
     wh = Warehouse(Path(data_dir))
     plan = plan_generate(wh, dataset, protocols, lightings, width, height, fov_y_deg, limit)
     futures = [render_object_views.submit(obj, cells, str(wh.artifacts_dir), width, height, fov_y_deg)
                for obj, cells in plan]
-    rows, failures = collect_rows(futures, [obj["name"] for obj, _ in plan])
+    real = plan_ingest(wh, dataset, limit)
+    futures += [ingest_object_views.submit(obj, root, ids, str(wh.artifacts_dir)) for obj, root, ids in real]
+    rows, failures = collect_rows(futures, [obj["name"] for obj, _ in plan] + [obj["name"] for obj, _, _ in real])
     inserted = wh.insert("views", rows)
     return {"stage": "generate", "computed": inserted, "skipped": 0, "failed": len(failures),
-            "failures": failures, "objects": len(plan), "seconds": round(time.perf_counter() - start, 2)}
+            "failures": failures, "objects": len(plan) + len(real), "seconds": round(time.perf_counter() - start, 2)}

@@ -85,3 +85,27 @@ def test_kill_9_mid_generate_then_rerun_completes_without_duplicates(tmp_path, p
         p.name.startswith(".tmp-") for p in views_dir.rglob(".tmp-*"))  # temp names are never registered
     registered = {Path(r[k].removeprefix("file://")) for r in rows for k in ("image_uri", "depth_uri", "mask_uri")}
     assert not any(str(p).split("/")[-1].startswith(".tmp-") for p in registered)
+
+
+def test_bigbird_real_captures_are_ingested_as_views_with_their_true_cameras(tmp_path, prefect_server):
+    import numpy as np
+    from fixtures_catalog import build_bigbird
+
+    truth = build_bigbird(tmp_path / "bigbird", angles=(0, 90))
+    data_dir = tmp_path / "bb"
+    wh = Warehouse(data_dir)
+    add_dataset(wh, "bigbird", tmp_path / "bigbird")
+    summary = run_flow(generate_flow, data_dir, workers=2, protocols=[PROTOCOL], lightings=["flash"],
+                       width=64, height=64)
+    assert summary["failed"] == 0
+    rows = wh.query("SELECT * FROM views WHERE lighting = 'real'").to_pylist()
+    assert len(rows) == len(truth.cam_to_world) == 5 * 2
+    for row in rows:
+        camera, angle = row["renderer"].removeprefix("real/").split("_")
+        np.testing.assert_allclose(np.reshape(row["cam_to_world"], (4, 4)), truth.cam_to_world[(camera, int(angle))],
+                                   atol=1e-9)
+        assert read_png(row["image_uri"]).shape[:2] == (truth.height, truth.width)
+        assert row["mask_uri"] and row["depth_uri"] is None  # depth is in the IR frame: not attached
+    again = run_flow(generate_flow, data_dir, workers=2, protocols=[PROTOCOL], lightings=["flash"],
+                     width=64, height=64)
+    assert again["computed"] == 0

@@ -9,7 +9,7 @@ from warehouse.connect import Warehouse
 
 def valid_objects(wh: Warehouse, dataset: str | None = None, limit: int | None = None) -> list[dict]:
     """Valid objects with a mesh (optionally of one dataset), in a stable order."""
-    sql = ("SELECT object_id, dataset, name, category, mesh_uri, texture_uri, units, bounding_radius"
+    sql = ("SELECT object_id, dataset, name, category, mesh_uri, mesh_sha256, texture_uri, units, bounding_radius"
            " FROM objects WHERE valid AND mesh_uri IS NOT NULL AND (? IS NULL OR dataset = ?)"
            " ORDER BY dataset, name")
     table = wh.query(sql, [dataset, dataset])
