@@ -138,10 +138,13 @@ def main() -> None:
     print(f"  registration total      {median([r[1] for r in rows]):.3f}")
     for stage in ("normalize", "sample", "search", "icp", "ddm"):
         print(f"    {stage:20s}  {median([s.get(stage, 0.0) for s in stage_rows]):.3f}  (from the record)")
+    print("  metrics, in scoring order (a metric reusing what an earlier one cached shows ~0: cd_l1 after cd_l2,")
+    print("  struct after geo's renders, whose 24 azimuths include 0/90/180/270):")
     for name, seconds in per_metric.items():
-        print(f"  {name:22s}  {median(seconds):.3f}")
-    print(f"  all seven metrics, ground truth not cached: {median([sum(v[i] for v in per_metric.values()) for i in range(len(rows))]):.3f}; "
-          f"ground-truth side cached (pair.with_recon, every later reconstruction of an object): {median(warm_metrics):.3f}")
+        print(f"    {name:20s}  {median(seconds):.3f}")
+    cold_metrics = [sum(seconds[i] for seconds in per_metric.values()) for i in range(len(rows))]
+    print(f"  all seven metrics, ground truth not cached: {median(cold_metrics):.3f}; ground-truth side cached "
+          f"(pair.with_recon, every later reconstruction of an object): {median(warm_metrics):.3f}")
     print(f"  registration + all seven metrics: median {median(totals):.3f}, max {max(totals):.3f}; "
           f"with the ground-truth side cached: median {median(warm_totals):.3f}, max {max(warm_totals):.3f}")
 
@@ -152,16 +155,18 @@ def compare_shortcuts(pairs, registrations, config: RegistrationConfig) -> None:
     """What each approximate shortcut or reduced setting changes, measured on the same pairs."""
     print("\nshortcuts and reduced settings (median over pairs; delta = reduced - reference):")
     reference = replace(config, ddm=DdmSettings(up_ratio=10), ddm_points=1024)
-    d_cd, d_rot, t_ref, t_cur = [], [], [], []
+    d_cd, d_rot, t_ref, t_cur, labels = [], [], [], [], []
     for (label, recon, gt, rotation), reg in zip(pairs, registrations):
         ref, cpu, _ = cpu_timed(lambda: register_meshes(recon, gt, reference))
         d_cd.append(reg.chamfer_after - ref.chamfer_after)
         d_rot.append(np.degrees(Rotation.from_matrix(reg.transform[:3, :3] @ ref.transform[:3, :3].T).magnitude()))
         t_ref.append(ref.params["outcome"]["stage_cpu_seconds"]["ddm"])
         t_cur.append(reg.params["outcome"]["stage_cpu_seconds"]["ddm"])
+        labels.append(label)
     print(f"  DDM {config.ddm_points} pts x up_ratio {config.ddm.up_ratio} vs reference 1024 x 10: "
           f"ddm stage {median(t_cur):.2f} s vs {median(t_ref):.2f} s; chamfer_after delta median {median(d_cd):+.5f} "
-          f"(max |.| {max(map(abs, d_cd)):.5f}); pose difference median {median(d_rot):.3f} deg, max {max(d_rot):.3f}")
+          f"(max |.| {max(map(abs, d_cd)):.5f}); pose difference median {median(d_rot):.3f} deg, max {max(d_rot):.3f} "
+          f"({labels[int(np.argmax(d_rot))]})")
 
     no_ddm = replace(config, ddm=None)
     gains, t_no = [], []

@@ -500,6 +500,19 @@ def demo(dask_address: Optional[str] = dask_options()[0], workers: int = dask_op
 
 
 @app.command()
+def serve(interval: Optional[float] = typer.Option(None, help="Run every N seconds instead of the yaml's cron."),
+          cron: Optional[str] = typer.Option(None, help="Override the cron schedule."),
+          deployment: Optional[list[str]] = typer.Option(None, "--deployment", help="Only these deployments.")) -> None:
+    """Serve the deployments of deploy/prefect.yaml from this process against $PREFECT_API_URL (Ctrl-C stops)."""
+    from flows.serve import serve_deployments
+    from scout.errors import ScoutError
+    try:
+        serve_deployments(State.data_dir, interval_s=interval, cron=cron, names=deployment or None)
+    except ScoutError as exc:
+        fail(str(exc))
+
+
+@app.command()
 def status() -> None:
     """Counts per stage and dataset, and invalid objects with the reason."""
     wh = warehouse(read_only=True)

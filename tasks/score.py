@@ -37,6 +37,7 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
     config = RegistrationConfig()
     gt = load_object_mesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
     out: dict[str, list[dict]] = {"registrations": [], "scores": []}
+    base: ScoringPair | None = None  # shares the ground truth's samples, trees and renders across reconstructions
     for cell in cells:
         if cell["status"] != "ok" or not cell["mesh_uri"]:
             out["scores"] += _failure_rows(cell, cell["status"])
@@ -57,7 +58,8 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
                                    chamfer_before=stored["chamfer_before"], chamfer_after=stored["chamfer_after"],
                                    seconds=0.0)
             recon_n, gt_n = apply_registration(recon, gt, reg)
-            pair = ScoringPair(recon_n, gt_n, seed=seed)
+            pair = base.with_recon(recon_n) if base is not None else ScoringPair(recon_n, gt_n, seed=seed)
+            base = base or pair
         except (ScoutError, ValueError) as exc:  # an unusable mesh scores as a failure, with the reason kept
             out["scores"] += _failure_rows(cell, str(exc))
             continue

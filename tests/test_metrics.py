@@ -138,31 +138,35 @@ def test_agreement_with_point_cloud_utils_and_pot(mustard, mustard_smoothed):
 
 
 def test_scores_are_invariant_to_resolution_and_element_order(mustard, mustard_smoothed):
-    reference = {name: value for name, (value, _) in score_pair(ScoringPair(mustard_smoothed, mustard)).items()}
     rng = np.random.default_rng(0)
-    subdivided = mustard_smoothed.subdivide()
     vertex_order = rng.permutation(len(mustard_smoothed.vertices))
-    inverse = np.argsort(vertex_order)
-    reordered = trimesh.Trimesh(mustard_smoothed.vertices[vertex_order],
-                                inverse[mustard_smoothed.faces][rng.permutation(len(mustard_smoothed.faces))],
-                                process=False)
-    # Tolerances: the sampling noise of each metric (different faces give different samples).
-    tolerance = {"dcd": 0.03, "cd_l2": 0.15, "cd_l1": 0.05, "iou": 0.002, "emd": 0.1,
-                 "eval3d_geo_gt": 0.03, "eval3d_struct_gt": 0.01}
-    for variant in (subdivided, reordered):
-        scores = score_pair(ScoringPair(variant, mustard))
-        for name, (value, _) in scores.items():
-            relative = name in ("cd_l2", "cd_l1", "emd")
-            assert value == pytest.approx(reference[name], rel=tolerance[name] if relative else None,
-                                          abs=None if relative else tolerance[name]), name
+    faces = np.argsort(vertex_order)[mustard_smoothed.faces][rng.permutation(len(mustard_smoothed.faces))]
+    reordered = trimesh.Trimesh(mustard_smoothed.vertices[vertex_order], faces, process=False)
+    variants = [mustard_smoothed, mustard_smoothed.subdivide(), reordered]
+    single_seed = [m for m in list_metrics() if m.name != "emd"]
+    scores = [{name: value for name, (value, _) in score_pair(ScoringPair(v, mustard), single_seed).items()}
+              for v in variants]
+    # EMD on 1024 points varies ~15% from seed to seed (measured std 0.010 at 0.070): compare 4-seed means.
+    emd = [np.mean([EarthMoversDistance().compute(ScoringPair(v, mustard, seed)) for seed in range(4)])
+           for v in variants]
+    # Tolerances are about 4 standard deviations of each metric's seed-to-seed noise on this pair
+    # (measured over 5 seeds: dcd 0.0054, cd_l2 7e-6, cd_l1 7e-5; the rendered metrics use no samples).
+    tolerance = {"dcd": 0.025, "cd_l2": 3e-5, "cd_l1": 3e-4, "iou": 0.002, "eval3d_geo_gt": 0.02,
+                 "eval3d_struct_gt": 0.01}
+    for variant_scores, variant_emd in zip(scores[1:], emd[1:]):
+        for name, value in variant_scores.items():
+            assert value == pytest.approx(scores[0][name], abs=tolerance[name]), name
+        assert variant_emd == pytest.approx(emd[0], abs=0.016)
 
 
-def test_with_recon_reuses_ground_truth_values_exactly(mustard, mustard_smoothed):
-    first = ScoringPair(mustard_smoothed, mustard)
-    fresh = score_pair(ScoringPair(mustard, mustard.copy()))
-    shared = first.with_recon(mustard)
+def test_with_recon_reuses_ground_truth_values_exactly():
+    gt = trimesh.creation.icosphere(subdivisions=3, radius=0.7)
+    recon = trimesh.creation.box(extents=(1.0, 0.8, 0.6))
+    first = ScoringPair(recon, gt)
     score_pair(first)
+    shared = first.with_recon(gt.copy())
     assert shared.surface_samples("gt", 2048) is first.surface_samples("gt", 2048)
+    fresh = score_pair(ScoringPair(gt.copy(), gt))
     assert {k: v for k, (v, _) in score_pair(shared).items()} == {k: v for k, (v, _) in fresh.items()}
 
 

@@ -90,8 +90,10 @@ def test_registration_recovers_a_random_pose(name):
     if name != "006_mustard_bottle":  # drill and hammer have no rotational symmetry
         assert angle_deg(registration.transform[:3, :3] @ rotation) < 2.0
     aligned, gt_n = apply_registration(recon, gt, registration)
-    again = symmetric_chamfer_l1(sample_surface(aligned, 2048, 0), sample_surface(gt_n, 2048, 0))
-    assert again == pytest.approx(registration.chamfer_after, rel=1e-6)
+    recon_n = normalize_unit_sphere(recon)[0]
+    assert np.allclose(aligned.vertices, recon_n.vertices @ registration.transform[:3, :3].T
+                       + registration.transform[:3, 3], atol=1e-12)
+    assert np.array_equal(gt_n.vertices, normalize_unit_sphere(gt)[0].vertices)
     json.dumps(registration.params)  # the record's params column
 
 

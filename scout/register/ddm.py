@@ -46,7 +46,10 @@ def se3_exp(twist: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def directional_field(queries: np.ndarray, neighbours: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(u, v, w) at each query from its K neighbours (Q, K, 3): v = Σ w_k (q − p_k), w ∝ 1/(d_k² + 1e-8), u = ‖v + 1e-10‖."""
+    """(u, v, w) at each query from its K neighbours (Q, K, 3).
+
+    v = Σ w_k (q − p_k) with w ∝ 1/(d_k² + 1e-8), and u = ‖v + 1e-10‖, as DDM_P2P.cal_udf_weights.
+    """
     direction = queries[:, None, :] - neighbours
     inverse = 1.0 / (np.einsum("qkc,qkc->qk", direction, direction) + 1e-8)
     weights = inverse / inverse.sum(axis=1, keepdims=True)

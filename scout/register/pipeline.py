@@ -23,6 +23,7 @@ from scout.register.global_search import best_hypotheses
 from scout.register.icp import icp, point_cloud
 from scout.register.normalize import normalize_unit_sphere, similarity
 
+
 @dataclass(frozen=True)
 class RegistrationConfig:
     """Every setting of the registration; ``version`` is derived from them, so a change is a new version."""
@@ -38,11 +39,15 @@ class RegistrationConfig:
     allow_scale: bool = False             # bounded similarity scale in the ICP stage (off: rigid only)
     scale_bounds: tuple[float, float] = (0.8, 1.25)
     skip_search_at_floor: bool = True     # approximate shortcut, see register_meshes
+    # DDM as SCOUT (lr 2e-2, 100 iterations) but on 512 points with 2 noisy queries per target point
+    # instead of the demo's 10: 0.8 s instead of 5.4 s on one core; the chosen pose moves by a median
+    # 0.1 deg and Chamfer by 2e-5 (benchmarks/bench_scoring.py). None turns DDM off.
     ddm: DdmSettings | None = field(default_factory=lambda: DdmSettings(up_ratio=2))
     ddm_points: int = 512                 # DDM runs on the first ddm_points registration samples
     implementation: str = "1"
 
     def params(self) -> dict:
+        """JSON-ready settings plus the fixed conventions, as stored in the registrations table."""
         params = asdict(self)
         params["normalization"] = "miniball unit sphere (referenced vertices)"
         params["selection"] = "symmetric Chamfer-L1 on registration samples"
@@ -56,7 +61,7 @@ class RegistrationConfig:
     @property
     def method(self) -> str:
         """Short name of the procedure, e.g. miniball+pca24+grid253+icp+ddm."""
-        grid = 1 + self.grid_inplane * (10 * 4 ** self.grid_subdivisions + 2)  # identity + icosphere vertices × in-plane
+        grid = 1 + self.grid_inplane * (10 * 4 ** self.grid_subdivisions + 2)  # identity + vertices × in-plane
         return "+".join(["miniball", *(["pca24"] if self.use_pca else []), f"grid{grid}", "icp",
                          *(["ddm"] if self.ddm is not None else []), *(["scale"] if self.allow_scale else [])])
 
