@@ -23,6 +23,20 @@ ALL_SUBSPACES = ["c0", "c", "c_dep"]
 ALL_FAMILIES = ["latency", "memory", "latency_memory"]
 
 
+PAPER_SCANNER_LATENCY_S = 289.0  # the paper's laser scanner option (REFERENCE §9b LATENCY[-1])
+
+
+def pool_family_costs(wh: Warehouse, models: list[str], kinds: list[str], scanner_added: bool) -> dict:
+    """Deferral-family cost vectors for this pool: the paper's for the imported paper models, else the
+    measured costs (plus the paper's scanner latency when a fixed scanner column is appended)."""
+    if all(m.startswith("imported.") for m in models):
+        return {}
+    costs = family_costs(model_costs(wh, models), models, kinds)
+    if scanner_added and costs:
+        costs["latency"] = costs["latency"] + [PAPER_SCANNER_LATENCY_S]
+    return costs
+
+
 def store_eval_data(wh: Warehouse, data, fingerprint: str) -> str:
     buf = io.BytesIO()
     np.savez(buf, X=data.X, S=data.S, objects=data.objects.astype(str), categories=data.categories.astype(str),
@@ -46,9 +60,7 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     has_inv = any(k != "viewpoint_dependent" for k in data.kinds)
     if scanner is None and not has_inv:
         scanner = "perfect"  # as the release does for data without a view-invariant column
-    costs = family_costs(model_costs(wh, data.models), data.models, data.kinds) if has_inv else {}
-    if scanner is not None and not has_inv and len(data.models) != 4:
-        costs = {}
+    costs = pool_family_costs(wh, data.models, data.kinds, scanner_added=scanner is not None and not has_inv)
     fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
     options = {"metric": metric, "profile": profile, "split": split, "scanner": scanner,
                "subspaces": subspaces or ALL_SUBSPACES, "families": families or ALL_FAMILIES, "costs": costs or None}
