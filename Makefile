@@ -7,6 +7,7 @@ STAMP := $(VENV)/.scout-installed
 export PYOPENGL_PLATFORM := egl
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
+export OMP_WAIT_POLICY := PASSIVE
 
 .PHONY: setup system-deps demo test bench clean
 

@@ -24,6 +24,7 @@ OFFLINE_ENV = {
     # lives on); daemonic workers may not have children, so workers run non-daemonic.
     "DASK_DISTRIBUTED__WORKER__DAEMON": "False",
     "DASK_LOGGING__DISTRIBUTED": "warning",
+    "OMP_WAIT_POLICY": "PASSIVE",  # open3d's OpenMP threads otherwise spin and starve the other worker
 }
 
 

@@ -224,18 +224,3 @@ def test_photogrammetry_configurations_are_registered():
         spec = get_model(f"photogrammetry@{photos}").spec
         assert spec.kind is ModelKind.VIEW_INVARIANT
         assert spec.declared_costs["capture_s"] > 0 and spec.declared_costs["gpu_memory_gb"] == 0.0
-
-
-def test_umeyama_recovers_a_similarity():
-    from scipy.spatial.transform import Rotation
-
-    from scout.reconstruct.photogrammetry import umeyama
-
-    rng = np.random.default_rng(0)
-    source = rng.normal(size=(20, 3))
-    R = Rotation.from_euler("xyz", [30, -50, 110], degrees=True).as_matrix()
-    target = 2.5 * source @ R.T + [0.1, -0.2, 0.3]
-    scale, R_est, t = umeyama(source, target)
-    assert scale == pytest.approx(2.5)
-    np.testing.assert_allclose(R_est, R, atol=1e-9)
-    np.testing.assert_allclose(t, [0.1, -0.2, 0.3], atol=1e-9)

@@ -2,9 +2,11 @@
 (pycolmap), the sparse points meshed by screened Poisson (open3d): a view-invariant pipeline whose
 quality depends on the object's texture, as the paper says of such methods.
 
-The photographs lie on rings around the object (see RINGS) under the ``surround`` lighting. SfM runs with the known pinhole intrinsics
-held fixed; its arbitrary frame is mapped to the world by the similarity (Umeyama) that takes the SfM
-camera centres onto the rig's true camera centres, which a turntable rig knows. Textureless objects
+The photographs lie on rings around the object (see RINGS) under the ``surround`` lighting. SfM runs
+with the known pinhole intrinsics held fixed; its arbitrary frame is mapped to the world by the
+similarity (Procrustes with scale) that takes the SfM camera centres onto the rig's true camera centres, which a
+turntable rig knows. Every step is seeded and single-threaded where threads change results, so the
+same object and seed give the same mesh. Textureless objects
 give SIFT nothing to match: SfM then registers too few images, or poses that disagree with the rig,
 and the model raises ReconstructionError, a recorded failure.
 """
@@ -13,7 +15,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-import zlib  # noqa: F401  before pycolmap: imported first, pycolmap's zlib symbols crash PIL's PNG writer
+import zlib  # noqa: F401  must load before pycolmap: with pycolmap first, PIL's PNG writer crashed (double free)
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,7 +48,7 @@ class PhotogrammetryConfig:
     resolution: int = 384  # square photographs, pixels
     fov_y_deg: float = 40.0
     min_registered_share: float = 0.5  # fewer registered photos than this share is a failure
-    max_pose_error: float = 0.05  # RMS camera-centre misfit after alignment, as a share of the camera distance
+    max_pose_error: float = 0.05  # RMS camera-centre misfit after alignment, as a share of the rig radius
     min_points: int = 100  # fewer triangulated points than this cannot carry a mesh
     max_reproj_px: float = 2.0  # points with a larger mean reprojection error are dropped
     min_track: int = 3  # points seen in fewer photos are dropped
@@ -113,27 +115,15 @@ def run_sfm(image_dir: Path, work_dir: Path, K: np.ndarray, seed: int) -> pycolm
     return max(models.values(), key=lambda model: model.num_reg_images())
 
 
-def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Similarity (scale, R, t) minimising |s·R·source + t − target|² (Umeyama 1991)."""
-    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-    src, dst = source - mu_s, target - mu_t
-    U, S, Vt = np.linalg.svd(dst.T @ src / len(source))
-    D = np.eye(3)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
-        D[2, 2] = -1.0
-    R = U @ D @ Vt
-    scale = float(np.trace(np.diag(S) @ D) / np.mean(np.sum(src ** 2, axis=1)))
-    return scale, R, mu_t - scale * R @ mu_s
-
-
 def world_points(model: pycolmap.Reconstruction, cameras: dict[str, Camera],
                  config: PhotogrammetryConfig, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Filtered sparse points in the world frame, and for each the mean world centre of the photos seeing it."""
     registered = [image for image in model.images.values() if image.has_pose]
     sfm_centres = np.array([image.projection_center() for image in registered])
     true_centres = np.array([cameras[image.name].cam_to_world[:3, 3] for image in registered])
-    scale, R, t = umeyama(sfm_centres, true_centres)
-    misfit = np.sqrt(np.mean(np.sum((scale * sfm_centres @ R.T + t - true_centres) ** 2, axis=1)))
+    sfm_to_world, aligned, _ = trimesh.registration.procrustes(sfm_centres, true_centres, reflection=False,
+                                                                scale=True)  # similarity: the SfM scale is free
+    misfit = np.sqrt(np.mean(np.sum((aligned - true_centres) ** 2, axis=1)))
     distance = float(np.mean(np.linalg.norm(true_centres - true_centres.mean(axis=0), axis=1)))
     if misfit > config.max_pose_error * distance:
         raise ReconstructionError(f"{name}: SfM camera poses disagree with the rig (RMS centre misfit "
@@ -151,7 +141,7 @@ def world_points(model: pycolmap.Reconstruction, cameras: dict[str, Camera],
         raise ReconstructionError(f"{name}: SfM triangulated {len(points)} reliable points "
                                   f"(track >= {config.min_track}, error <= {config.max_reproj_px} px), "
                                   f"fewer than the {config.min_points} a mesh needs")
-    return scale * np.asarray(points) @ R.T + t, np.asarray(viewers)
+    return trimesh.transform_points(np.asarray(points), sfm_to_world), np.asarray(viewers)
 
 
 def poisson_mesh(points: np.ndarray, viewers: np.ndarray, config: PhotogrammetryConfig) -> trimesh.Trimesh:

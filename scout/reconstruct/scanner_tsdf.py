@@ -1,9 +1,9 @@
 """``scanner-tsdf@N``: a simulated structured-light scanner that captures N noisy depth maps around the
 object and fuses them by TSDF integration (open3d), the view-invariant baseline of the SCOUT paper.
 
-The N views lie on two rings: one above the object and one below it. The lower ring stands for the
-second pass of a flip scan (the object turned over on the turntable), written in the object's frame,
-so the fused surface closes underneath. Depth maps are rendered by scout.render, corrupted by the
+The N views lie on two rings, N/2 at 50° elevation (high enough to see into cups) and N/2 at −30°.
+The lower ring stands for the second pass of a flip scan (the object turned over on the turntable),
+written in the object's frame, so the fused surface closes underneath. Depth maps are rendered by scout.render, corrupted by the
 structured-light model of scout.reconstruct.depth_noise and integrated in the world frame, so the
 output mesh is in world coordinates. The voxel size follows the pixel footprint on the object, so it
 scales with the object's size and the sensor's resolution.
@@ -20,12 +20,12 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np  # noqa: E402
 import open3d as o3d  # noqa: E402
-import trimesh
+import trimesh  # noqa: E402
 
 from scout.errors import InvalidInputError  # noqa: E402
-from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInvariantModel
-from scout.reconstruct.depth_noise import StructuredLightNoise, apply_structured_light_noise
-from scout.render.camera import Camera, bounding_sphere
+from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInvariantModel  # noqa: E402
+from scout.reconstruct.depth_noise import StructuredLightNoise, apply_structured_light_noise  # noqa: E402
+from scout.render.camera import Camera, bounding_sphere  # noqa: E402
 
 # The paper's structured-light scan takes 289 s (the pass column's latency, REFERENCE.md §"Deferral");
 # we read it as 16 views, so one captured view costs 289 / 16 ≈ 18 s.
