@@ -35,8 +35,9 @@ from scout.render.camera import ViewSpec, protocol_views
 MODELS = ("lathe", "support-extrude", "mirror-complete", "superquadric")
 COST_OBJECTS = ("002_master_chef_can", "003_cracker_box", "025_mug", "035_power_drill", "013_apple")
 COST_VIEWS = ((35.0, 30.0), (60.0, 120.0), (85.0, 210.0))
-MIX_OBJECTS = ("005_tomato_soup_can", "006_mustard_bottle", "024_bowl", "025_mug", "004_sugar_box",
-               "053_mini_soccer_ball", "035_power_drill", "048_hammer", "011_banana", "019_pitcher_base")
+# two or three of each kind: cans and bottles, bowl and mug, boxes, a ball, tools
+MIX_OBJECTS = ("005_tomato_soup_can", "006_mustard_bottle", "019_pitcher_base", "024_bowl", "025_mug",
+               "004_sugar_box", "003_cracker_box", "053_mini_soccer_ball", "035_power_drill", "011_banana")
 SAMPLES = 5000
 
 

@@ -98,6 +98,12 @@ def view() -> ViewInput:
 # ---------------------------------------------------------------- registry
 
 
+def fresh_registry(monkeypatch) -> None:
+    """Make the next lookup load the registry again (reload_registry), restoring today's one after the test."""
+    monkeypatch.setattr(registry, "_registry", registry._registry)
+    reload_registry()
+
+
 def test_builtins_are_listed_with_their_kind():
     specs = {spec.name: spec for spec in list_models()}
     assert BUILTIN <= set(specs)
@@ -125,38 +131,26 @@ def test_entry_point_plugins_are_loaded(monkeypatch):
         return [importlib.metadata.EntryPoint(name="plugin", value=f"{__name__}:plugin_models", group=group)]
 
     monkeypatch.setattr(registry.importlib.metadata, "entry_points", fake_entry_points)
-    reload_registry()
-    try:
-        assert get_model("plugin-box").spec.version == "test"
-        assert model_source("plugin-box") == f"{__name__}:plugin_models"
-        assert BUILTIN <= {s.name for s in list_models()}
-    finally:
-        monkeypatch.undo()
-        reload_registry()
+    fresh_registry(monkeypatch)
+    assert get_model("plugin-box").spec.version == "test"
+    assert model_source("plugin-box") == f"{__name__}:plugin_models"
+    assert BUILTIN <= {s.name for s in list_models()}
 
 
 def test_broken_entry_point_names_itself(monkeypatch):
     broken = importlib.metadata.EntryPoint(name="broken", value="no_such_scout_plugin:models", group="scout.models")
     monkeypatch.setattr(registry.importlib.metadata, "entry_points", lambda group: [broken])
-    reload_registry()
-    try:
-        with pytest.raises(PluginLoadError, match="no_such_scout_plugin"):
-            list_models()
-    finally:
-        monkeypatch.undo()
-        reload_registry()
+    fresh_registry(monkeypatch)
+    with pytest.raises(PluginLoadError, match="no_such_scout_plugin"):
+        list_models()
 
 
 def test_missing_builtin_module_is_skipped(monkeypatch, caplog):
     monkeypatch.setattr(registry, "_BUILTIN_FACTORIES",
                         ["scout.reconstruct.not_written_yet:models", "scout.reconstruct.lathe:models"])
-    reload_registry()
-    try:
-        assert "lathe" in {s.name for s in list_models()}
-        assert "not_written_yet" in caplog.text
-    finally:
-        monkeypatch.undo()
-        reload_registry()
+    fresh_registry(monkeypatch)
+    assert "lathe" in {s.name for s in list_models()}
+    assert "not_written_yet" in caplog.text
 
 
 def test_factory_returning_a_non_model_is_refused():

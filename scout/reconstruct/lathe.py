@@ -3,9 +3,10 @@
 For a candidate axis standing on the support plane, every horizontal slice gets the largest circle
 whose projection stays inside the (hole-filled) mask: the visual hull restricted to solids of
 revolution. The axis is the farthest candidate whose solid's outline still reaches the silhouette's
-boundary (nearer axes explain it too, with thinner solids; farther ones cannot). One view cannot tell a flat top from a cone whose slope matches the viewing elevation, so the profile is cut
-where it starts to follow that slope (flat-top prior). Strong on cans, bottles, bowls and balls seen
-from the side; weak from the top and on boxes and tools.
+boundary (nearer axes explain it too, with thinner solids; farther ones cannot). One view cannot tell
+a flat top from a cone whose slope matches the rays over the silhouette's top, so the profile is cut
+where it starts to follow that slope (flat-top prior). Needs no depth. Strong on cans, bottles, bowls
+and balls seen from the side; weak from the top, on bowls from above, and on boxes and tools.
 """
 
 from __future__ import annotations
@@ -19,12 +20,14 @@ from scipy.ndimage import binary_erosion, binary_fill_holes, median_filter
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
 from scout.reconstruct.partial_cloud import camera_center, horizontal_view_direction, object_mask, pixel_rays
 
-LEVELS = 48  # horizontal slices of the profile
+LEVELS = 48  # horizontal slices of the profile while searching the axis
+FINE_LEVELS = 128  # slices of the output profile
 ANGLES = 24  # points tested on each slice's circle
 BISECTIONS = 8  # radius resolution: max_radius / 2**8
 BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candidate
 SECTIONS = 48  # facets around the output solid
-PLATEAU_TOLERANCE = 0.01  # boundary miss (share of the radius bound) still counted as explained
+PLATEAU_TOLERANCE = 0.003  # boundary miss (share of the radius bound) still counted as explained
+T_BISECTIONS = 5  # refinement steps of the axis distance
 
 
 class _Silhouette:
@@ -33,6 +36,7 @@ class _Silhouette:
     def __init__(self, view: ViewInput, seed: int) -> None:
         self.view = view
         self.mask = binary_fill_holes(object_mask(view))
+        self.mask_float = self.mask.astype(np.float32)
         vs, us = np.nonzero(self.mask)
         if len(us) < 10:
             raise ReconstructionError(f"lathe: the mask has {len(us)} pixels; too few to fit a profile")
@@ -43,16 +47,31 @@ class _Silhouette:
         self.eye = camera_center(view)
         self.world_to_cam = np.linalg.inv(view.cam_to_world)
 
+    def top_ray(self) -> np.ndarray:
+        """World direction of the ray through the middle of the silhouette's top row."""
+        top = self.vs.min()
+        return pixel_rays(self.view, np.array([np.median(self.us[self.vs == top])]), np.array([top]))[0]
+
     def inside(self, points: np.ndarray) -> np.ndarray:
-        """Whether world points (..., 3) project in front of the camera onto mask pixels."""
+        """Whether world points (..., 3) project in front of the camera inside the silhouette.
+
+        Inside means the bilinearly interpolated mask (pixel centres at +0.5) is at least 1/2 there: that
+        contour runs between the inner and outer pixel centres, where the true outline most likely is.
+        """
         cam = points @ self.world_to_cam[:3, :3].T + self.world_to_cam[:3, 3]
         z = cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.floor(cam[..., 0] / z * self.view.K[0, 0] + self.view.K[0, 2])
-            v = np.floor(cam[..., 1] / z * self.view.K[1, 1] + self.view.K[1, 2])
-        ok = (z > 1e-6) & (u >= 0) & (u < self.view.width) & (v >= 0) & (v < self.view.height)
+            x = cam[..., 0] / z * self.view.K[0, 0] + self.view.K[0, 2] - 0.5
+            y = cam[..., 1] / z * self.view.K[1, 1] + self.view.K[1, 2] - 0.5
+        ok = (z > 1e-6) & (x >= 0) & (x < self.view.width - 1) & (y >= 0) & (y < self.view.height - 1)
+        x, y = x[ok], y[ok]
+        u, v = x.astype(np.int64), y.astype(np.int64)
+        fu, fv = x - u, y - v
+        m = self.mask_float
+        level = ((1 - fv) * ((1 - fu) * m[v, u] + fu * m[v, u + 1])
+                 + fv * ((1 - fu) * m[v + 1, u] + fu * m[v + 1, u + 1]))
         result = np.zeros(points.shape[:-1], dtype=bool)
-        result[ok] = self.mask[v[ok].astype(np.int64), u[ok].astype(np.int64)]
+        result[ok] = level >= 0.5
         return result
 
     def carve(self, axes: np.ndarray, heights: np.ndarray, max_radius: float) -> np.ndarray:
@@ -100,7 +119,7 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> int:
     occupied = np.nonzero(profile > 0)[0]
     top = int(occupied[-1])
     reach = profile[: top + 1] + slope * heights[: top + 1]
-    tolerance = 0.02 * profile.max() + slope * (heights[1] - heights[0])
+    tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
     return max(1, int(np.nonzero(reach >= reach.max() - tolerance)[0][0]))
 
 
@@ -141,17 +160,26 @@ class LatheModel(ViewpointModel):
             s_step /= 2.0
             lateral_offsets = best_s + np.array([-s_step, 0.0, s_step])
         ts = np.linspace(0.0, 1.4 * max_radius, 28)
-        scores, axes, profiles = misses(np.stack([ts, np.full_like(ts, best_s)], axis=1))
+        scores, _, _ = misses(np.stack([ts, np.full_like(ts, best_s)], axis=1))
         if not np.isfinite(scores.min()):
             raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-        explained = scores <= scores.min() + PLATEAU_TOLERANCE * max_radius
+        threshold = scores.min() + PLATEAU_TOLERANCE * max_radius
         last = int(np.argmin(scores))
-        while last + 1 < len(ts) and explained[last + 1]:
+        while last + 1 < len(ts) and scores[last + 1] <= threshold:
             last += 1
-        axis_xy, profile = axes[last], profiles[last]
+        near, far = ts[last], ts[min(last + 1, len(ts) - 1)]
+        for _ in range(T_BISECTIONS):  # the plateau's far edge between the last explained and the next t
+            mid = 0.5 * (near + far)
+            if misses(np.array([[mid, best_s]]))[0][0] <= threshold:
+                near = mid
+            else:
+                far = mid
+        axis_xy = contact + near * forward + best_s * lateral
+        fine_heights = np.linspace(0.0, heights[-1], FINE_LEVELS)
+        profile = sil.carve(axis_xy[None], fine_heights, max_radius)[0]
         if not np.any(profile > 0):
             raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-        return self._solid(sil, axis_xy, heights, median_filter(profile, size=3, mode="nearest"))
+        return self._solid(sil, axis_xy, fine_heights, median_filter(profile, size=3, mode="nearest"))
 
     @staticmethod
     def _front_contact(sil: _Silhouette) -> np.ndarray:
@@ -167,9 +195,7 @@ class LatheModel(ViewpointModel):
     @staticmethod
     def _max_height(sil: _Silhouette, contact: np.ndarray, max_radius: float) -> float:
         """Upper bound of the object's height: the top silhouette ray's height over the axis range, capped."""
-        top = sil.vs.min()
-        cols = sil.us[sil.vs == top]
-        ray = pixel_rays(sil.view, np.array([np.median(cols)]), np.array([top]))[0]
+        ray = sil.top_ray()
         near = np.linalg.norm(contact - sil.eye[:2])
         reach = np.array([near, near + 2.0 * max_radius])
         height = (sil.eye[2] + ray[2] * reach / max(np.linalg.norm(ray[:2]), 1e-6)).max()
@@ -177,8 +203,9 @@ class LatheModel(ViewpointModel):
 
     @staticmethod
     def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray) -> trimesh.Trimesh:
-        offset = sil.eye - np.array([axis_xy[0], axis_xy[1], 0.5 * heights[-1]])
-        elevation = math.atan2(offset[2], np.linalg.norm(offset[:2]))
+        # the ambiguous cone is what the rays over the top of the silhouette sweep: its slope is theirs
+        top_ray = sil.top_ray()
+        elevation = math.atan2(-top_ray[2], np.linalg.norm(top_ray[:2]))
         slope = 1.0 / math.tan(max(elevation, math.radians(1.0)))
         top = _flat_top(heights, profile, slope)
         radius = np.maximum(profile[: top + 1], 0.02 * profile.max())

@@ -17,7 +17,6 @@ import math
 import numpy as np
 import open3d as o3d
 import trimesh
-from scipy.ndimage import binary_closing, binary_fill_holes
 
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
 from scout.reconstruct.partial_cloud import (
@@ -29,12 +28,13 @@ from scout.reconstruct.partial_cloud import (
     horizontal_view_direction,
     visibility_labels,
 )
+from scout.reconstruct.support_extrude import close_height_map, height_map
 
 CLOUD_POINTS = 20_000  # observed points kept for the surface
 SCORE_POINTS = 800  # observed points reflected to score each plane
 ORIENTATIONS = 24  # plane normals over 180 degrees
 OFFSETS = 16  # plane positions along each normal
-OCCLUDED_REWARD = 0.3  # reward per reflected point that lands in unseen space, against 1 per violation
+OCCLUDED_REWARD = 0.1  # reward per reflected point that lands in unseen space, against 1 per violation
 POISSON_DEPTH = 7
 POISSON_SCALE = 2.0
 VOXEL_SHARE = 0.015  # points are thinned to this share of the object's size before Poisson
@@ -46,6 +46,19 @@ CROP_MARGIN = 0.05  # share of the cloud's extent the surface may reach past it
 def reflect(points: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
     """Mirror images of points in the plane normal . x = offset (normal a unit vector)."""
     return points - 2.0 * (points @ normal - offset)[:, None] * normal
+
+
+def _plane_scores(view: ViewInput, sample: np.ndarray, angles: np.ndarray, offsets: np.ndarray,
+                  tolerance: float) -> np.ndarray:
+    """Score (O, F) of vertical planes (normal angle, offset): the share of reflected points landing in
+    seen-empty space, less a small reward for those landing where the camera could not see."""
+    normals = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)  # (O, 3)
+    distance = (sample @ normals.T).T[:, None, :] - offsets[:, :, None]  # (O, F, N)
+    mirrored = sample - 2.0 * distance[..., None] * normals[:, None, None, :]  # (O, F, N, 3)
+    labels = visibility_labels(view, mirrored.reshape(-1, 3), tolerance).reshape(distance.shape)
+    # the view frames the whole object, so a point landing outside the image is empty space too
+    empty = np.mean((labels == FREE) | (labels == OUTSIDE), axis=2)
+    return empty - OCCLUDED_REWARD * np.mean(labels == OCCLUDED, axis=2)
 
 
 class MirrorCompleteModel(ViewpointModel):
@@ -73,27 +86,29 @@ class MirrorCompleteModel(ViewpointModel):
 
     @staticmethod
     def _symmetry_plane(view: ViewInput, points: np.ndarray, seed: int) -> tuple[np.ndarray, float]:
-        """The vertical plane whose reflection of the cloud best agrees with what the camera saw."""
+        """The vertical plane whose reflection of the cloud best agrees with what the camera saw: a grid
+        over orientations and offsets, then a finer grid around the best candidate."""
         sample = points[np.random.default_rng(seed).choice(len(points), min(SCORE_POINTS, len(points)),
                                                            replace=False)]
         extent = float(np.ptp(points[:, :2], axis=0).max())
+        tolerance = max(0.02 * extent, 0.002)
         toward = horizontal_view_direction(view)
-        angles = math.atan2(toward[1], toward[0]) + np.linspace(-math.pi / 2, math.pi / 2, ORIENTATIONS,
-                                                                  endpoint=False)
-        normals = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)  # (O, 3)
+        angle_step = math.pi / ORIENTATIONS
+        angles = math.atan2(toward[1], toward[0]) + np.arange(ORIENTATIONS) * angle_step - math.pi / 2
+        normals = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
         along = sample @ normals.T  # (N, O)
         # offsets from the visible surface's front to a little past its back, along each normal
-        steps = np.linspace(0.0, 1.0, OFFSETS)
-        offsets = along.min(axis=0)[:, None] + steps * (np.ptp(along, axis=0)[:, None] + 0.5 * extent)  # (O, F)
-        distance = along.T[:, None, :] - offsets[:, :, None]  # (O, F, N)
-        mirrored = sample - 2.0 * distance[..., None] * normals[:, None, None, :]  # (O, F, N, 3)
-        labels = visibility_labels(view, mirrored.reshape(-1, 3), max(0.02 * extent, 0.002))
-        labels = labels.reshape(len(angles), OFFSETS, len(sample))
-        # the view frames the whole object, so a point landing outside the image is empty space too
-        empty = np.mean((labels == FREE) | (labels == OUTSIDE), axis=2)
-        score = empty - OCCLUDED_REWARD * np.mean(labels == OCCLUDED, axis=2)
+        offsets = along.min(axis=0)[:, None] + np.linspace(0.0, 1.0, OFFSETS) * (
+            np.ptp(along, axis=0)[:, None] + 0.5 * extent)  # (O, F)
+        score = _plane_scores(view, sample, angles, offsets, tolerance)
         o, f = np.unravel_index(int(np.argmin(score)), score.shape)
-        return normals[o], float(offsets[o, f])
+        offset_step = float(offsets[o, 1] - offsets[o, 0])
+        fine_angles = angles[o] + np.linspace(-0.5, 0.5, 5) * angle_step
+        fine_offsets = np.broadcast_to(offsets[o, f] + np.linspace(-1.0, 1.0, 9) * offset_step, (5, 9))
+        fine = _plane_scores(view, sample, fine_angles, fine_offsets, tolerance)
+        o, f = np.unravel_index(int(np.argmin(fine)), fine.shape)
+        angle = fine_angles[o]
+        return np.array([math.cos(angle), math.sin(angle), 0.0]), float(fine_offsets[o, f])
 
     @staticmethod
     def _oriented_cloud(view: ViewInput, points: np.ndarray, normal: np.ndarray,
@@ -114,7 +129,7 @@ class MirrorCompleteModel(ViewpointModel):
 
     @staticmethod
     def _crop(surface: trimesh.Trimesh, cloud: np.ndarray) -> trimesh.Trimesh:
-        """The Poisson piece around the points, intersected with their (slightly grown) box.
+        """The Poisson piece with most vertices around the points, intersected with their (slightly grown) box.
 
         This removes Poisson's balloons and stray pieces away from the data and keeps the surface closed,
         which density trimming would not.
@@ -127,27 +142,22 @@ class MirrorCompleteModel(ViewpointModel):
         def inside(points: np.ndarray) -> np.ndarray:
             return np.all((points >= low) & (points <= high), axis=1)
 
-        pieces = [p for p in surface.split(only_watertight=False) if inside(p.vertices).mean() > 0.5]
-        if not pieces:
+        pieces = surface.split(only_watertight=False)
+        piece = max(pieces, key=lambda p: int(inside(p.vertices).sum()), default=None)
+        if piece is None or not inside(piece.vertices).any():
             raise ReconstructionError("mirror-complete: no piece of the Poisson surface lies around the points")
-        piece = max(pieces, key=lambda p: p.area)
-        if piece.is_watertight:
+        if piece.is_volume:
             return trimesh.boolean.intersection([piece, trimesh.creation.box(bounds=np.stack([low, high]))],
                                                 engine="manifold")
-        # manifold needs a closed input; an open Poisson piece is cut face by face instead
+        # manifold needs a closed, consistently wound input; other pieces are cut face by face instead
         return piece.submesh([np.nonzero(inside(piece.triangles_center))[0]], append=True)
 
 
 def support_samples(points: np.ndarray) -> np.ndarray:
-    """Samples of the support plane under the cloud: the centres of its filled xy footprint cells at z = 0."""
-    xy = points[:, :2]
-    low = xy.min(axis=0)
-    spacing = float(np.ptp(xy, axis=0).max()) / SUPPORT_SPACING_CELLS
-    cells = np.floor((xy - low) / spacing).astype(np.int64) + 1
-    occupied = np.zeros(cells.max(axis=0) + 2, dtype=bool)
-    occupied[cells[:, 0], cells[:, 1]] = True
-    footprint = binary_fill_holes(binary_closing(occupied, iterations=2)) | occupied
-    centres = low + (np.argwhere(footprint) - 0.5) * spacing
+    """Samples of the support plane under the cloud: the centres of its closed footprint's cells at z = 0."""
+    spacing = float(np.ptp(points[:, :2], axis=0).max()) / SUPPORT_SPACING_CELLS
+    heights, origin = height_map(points, spacing)
+    centres = origin + (np.argwhere(close_height_map(heights) > 0) + 0.5) * spacing
     return np.concatenate([centres, np.zeros((len(centres), 1))], axis=1)
 
 

@@ -125,7 +125,8 @@ def _child_main(conn: Connection, threads: int | None) -> None:
     if threads is not None:
         from threadpoolctl import threadpool_limits
 
-        threadpool_limits(threads)
+        os.environ["OMP_NUM_THREADS"] = str(threads)  # for OpenMP libraries a model imports later (open3d)
+        threadpool_limits(threads)  # for the BLAS and OpenMP already loaded (numpy, scipy)
     conn.send(("ready",))
     models: dict[str, Model] = {}
     while True:
@@ -236,8 +237,6 @@ class IsolatedModelWorker:
             raise InvalidInputError(f"model {model_name!r} was registered from a factory a child process "
                                     f"cannot import (lambda or closure); register a module-level factory")
         limit = spec.timeout_s if timeout_s is None else float(timeout_s)
-        if isinstance(payload, Path):
-            payload = str(payload)
         conn = self._ensure_started()
         start = time.perf_counter()
         try:
