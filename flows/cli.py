@@ -492,9 +492,13 @@ def demo(dask_address: Optional[str] = dask_options()[0], workers: int = dask_op
     """The main job on the built-in dataset, sized for a laptop (see README: what the demo runs)."""
     from flows.evaluate import ALL_ROUTERS
     from flows.pipeline import PipelineConfig
+    from scout.reconstruct.registry import list_models
+    # Photogrammetry costs ~45 s CPU per object (two configurations), more than the rest of the demo's
+    # per-object work together; the demo leaves it out to fit its time budget (scout pipeline runs it).
+    models = [s.name for s in list_models() if not s.name.startswith("photogrammetry")]
     config = PipelineConfig(
         datasets=[{"source": "builtin", "objects": 20}, {"source": "ycb-pip", "limit": 4}],
-        protocols=[DEMO_PROTOCOL], lightings=["flash"], size=128, eval_metrics=["dcd"],
+        protocols=[DEMO_PROTOCOL], lightings=["flash"], size=128, models=models, eval_metrics=["dcd"],
         routers=ALL_ROUTERS, seeds=list(range(50, 55)))
     run_pipeline_cli(config, dask_address, workers)
 
