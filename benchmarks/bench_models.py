@@ -3,9 +3,10 @@
 1. Cost: every model on 512x512 views of several YCB scans, run as the pipeline runs them (one
    long-lived isolated child per model, one BLAS thread): median wall time and peak memory per call,
    and the spread between the fastest and slowest model's median.
-2. Complementarity: on diverse meshes x the gso15 protocol, the share of views on which each model
-   has the lowest symmetric Chamfer-L1 to the ground truth after centring both meshes (a simple proxy
-   for the registered scores the pipeline computes).
+2. Complementarity: on diverse meshes x the gso15 (35-85 degrees elevation) and ycb13 (5-90 degrees)
+   protocols, the share of views on which each model has the lowest symmetric Chamfer-L1 to the
+   ground truth after centring both meshes (a simple proxy for the registered scores the pipeline
+   computes).
 
 Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick]
 """
@@ -38,7 +39,7 @@ COST_VIEWS = ((35.0, 30.0), (60.0, 120.0), (85.0, 210.0))
 # two or three of each kind: cans and bottles, bowl and mug, boxes, a ball, tools
 MIX_OBJECTS = ("005_tomato_soup_can", "006_mustard_bottle", "019_pitcher_base", "024_bowl", "025_mug",
                "004_sugar_box", "003_cracker_box", "053_mini_soccer_ball", "035_power_drill", "011_banana")
-SAMPLES = 5000
+SAMPLES = 20000  # surface samples per mesh: the CD-L1 noise floor is ~0.6 mm on a soup can (1.2 mm at 5000)
 
 
 def ycb_mesh(name: str) -> trimesh.Trimesh:
@@ -85,13 +86,13 @@ def centred(points: np.ndarray) -> np.ndarray:
     return points - points.mean(axis=0)
 
 
-def bench_complementarity(objects: tuple[str, ...], size: int) -> None:
-    angles = protocol_views("gso15")
+def bench_complementarity(objects: tuple[str, ...], size: int, protocol: str) -> None:
+    angles = protocol_views(protocol)
     wins: Counter[str] = Counter()
     errors: dict[str, list[float]] = {m: [] for m in MODELS}
     models = {m: get_model(m) for m in MODELS}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
-    print(f"\n== complementarity: {len(objects)} meshes x gso15 ({len(angles)} views) at {size}x{size} ==")
+    print(f"\n== complementarity: {len(objects)} meshes x {protocol} ({len(angles)} views) at {size}x{size} ==")
     for name in objects:
         mesh = ycb_mesh(name)
         truth = centred(sample_surface(mesh, SAMPLES, seed=0))
@@ -125,11 +126,13 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--size", type=int, default=256, help="image size of the complementarity views")
     parser.add_argument("--skip-cost", action="store_true")
     parser.add_argument("--skip-mix", action="store_true")
+    parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
     args = parser.parse_args(argv)
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
     if not args.skip_mix:
-        bench_complementarity(MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS, args.size)
+        for protocol in args.protocols.split(","):
+            bench_complementarity(MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS, args.size, protocol)
 
 
 if __name__ == "__main__":

@@ -17,8 +17,7 @@ import trimesh
 
 from scout.errors import InvalidInputError, ScoutError
 
-VIEW_INPUTS = ("rgb", "depth", "mask", "K", "cam_to_world")
-KNOWN_INPUTS = VIEW_INPUTS + ("mesh",)
+KNOWN_INPUTS = ("rgb", "depth", "mask", "K", "cam_to_world", "mesh")
 
 
 class ModelKind(str, Enum):
@@ -141,4 +140,4 @@ class ViewInvariantModel(ABC):
         """A mesh of ``mesh`` as the model's sensor and pipeline recover it."""
 
 
-ReconstructionModel = ViewpointModel | ViewInvariantModel
+Model = ViewpointModel | ViewInvariantModel

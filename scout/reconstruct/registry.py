@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from scout.errors import InvalidInputError, ScoutError
-from scout.reconstruct.contract import ModelSpec, ViewInvariantModel, ViewpointModel
+from scout.reconstruct.contract import Model, ModelSpec, ViewInvariantModel, ViewpointModel
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,6 @@ _BUILTIN_FACTORIES: list[str] = [
     "scout.reconstruct.photogrammetry:models",
 ]
 
-Model = ViewpointModel | ViewInvariantModel
 Factory = Callable[[], "Model | list[Model] | tuple[Model, ...]"]
 
 
@@ -61,6 +60,8 @@ def load_factory(reference: str) -> Factory:
         raise PluginLoadError(f"factory reference {reference!r} is not of the form 'module:attribute'")
     target: object = importlib.import_module(module_name)
     for part in attribute.split("."):
+        if not hasattr(target, part):
+            raise PluginLoadError(f"factory {reference!r}: {module_name} has no attribute {attribute!r}")
         target = getattr(target, part)
     if not callable(target):
         raise PluginLoadError(f"factory {reference!r} is a {type(target).__name__}, not a callable")

@@ -24,9 +24,9 @@ import numpy as np
 import trimesh
 
 from scout.errors import InvalidInputError, ScoutError
-from scout.reconstruct.contract import ViewInput, ViewInvariantModel, ViewpointModel
+from scout.reconstruct.contract import Model, ViewInput, ViewInvariantModel, ViewpointModel
 from scout.reconstruct.mesh_checks import check_output_mesh
-from scout.reconstruct.registry import Model, get_model, load_factory, model_source, models_from_factory
+from scout.reconstruct.registry import get_model, load_factory, model_source, models_from_factory
 
 Payload = ViewInput | trimesh.Trimesh | str | Path
 Status = Literal["ok", "failed", "timeout"]

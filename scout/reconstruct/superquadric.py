@@ -1,10 +1,10 @@
 """``superquadric``: an upright superquadric fitted to the partial cloud of one depth view.
 
 The inside-outside function of Solina & Bajcsy (1990) is fitted by non-linear least squares over
-three half-sizes, two shape exponents, yaw and the xy position; with the priors of Vezzani et al.
+three half-sizes, two shape exponents, yaw and the xy position. With the priors of Vezzani et al.
 (2017) the solid stands on the support plane (centre height = its z half-size), may not fill the
-free space the camera saw in front of the observed surface, and must project inside the silhouette. Strong on boxes, cans and balls; weak on
-mugs, tools and irregular shapes.
+free space the camera saw in front of the observed surface, and must project inside the silhouette.
+Strong on boxes, cans and balls; weak on mugs, tools and irregular shapes.
 """
 
 from __future__ import annotations
