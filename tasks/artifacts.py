@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 import uuid
 from pathlib import Path
 from urllib.parse import urlparse
@@ -19,6 +17,7 @@ import fsspec
 import numpy as np
 from PIL import Image
 
+from scout.atomic import write_bytes_atomic
 from scout.ids import check_safe_name
 
 
@@ -45,16 +44,7 @@ class ArtifactStore:
         if self.local:
             final = self.root.joinpath(*parts)
             final.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=final.parent, prefix=".tmp-", suffix=final.suffix)
-            try:
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(data)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                os.replace(tmp, final)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+            write_bytes_atomic(final, data)
         else:
             tmp = f"{uri}.tmp-{uuid.uuid4().hex}"
             self.fs.pipe(tmp, data)

@@ -9,8 +9,6 @@ other sources give).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -22,6 +20,7 @@ from trimesh.exchange.obj import export_obj
 from scout.catalog.procedural import balls, containers, kitchen, produce, toys, tools
 from scout.catalog.procedural.assemble import POSITION_DIGITS, assemble
 from scout.catalog.procedural.surface import Part
+from scout.atomic import fsync_dir, write_bytes_atomic
 from scout.catalog.record import ObjectRecord
 from scout.catalog.validate import make_record
 from scout.errors import ArtifactError, InvalidInputError
@@ -99,29 +98,11 @@ def object_files(mesh: trimesh.Trimesh) -> dict[str, bytes]:
 
 
 def write_if_changed(path: Path, data: bytes) -> bool:
-    """Atomically write ``data`` to ``path`` (temp file, fsync, rename) unless it already holds them."""
+    """Atomically write ``data`` to ``path`` unless it already holds them."""
     if path.is_file() and path.stat().st_size == len(data) and path.read_bytes() == data:
         return False
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; catalog files are meant to be shared
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(path, data)
     return True
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def write_builtin(out_dir: Path, n_objects: int = 24, seed: int = 0, dataset: str = "builtin") -> list[ObjectRecord]:
@@ -139,7 +120,7 @@ def write_builtin(out_dir: Path, n_objects: int = 24, seed: int = 0, dataset: st
         files = object_files(obj.mesh)
         changed = [write_if_changed(folder / name, files[name]) for name in (TEXTURE_FILE, MTL_FILE, MESH_FILE)]
         if any(changed):
-            _fsync_dir(folder)
+            fsync_dir(folder)
         meta = {"generator": "scout.catalog.builtin", "generator_version": BUILTIN_VERSION, "seed": int(seed),
                 "index": obj.index, "kind": obj.kind}
         records.append(make_record(dataset, obj.name, obj.category, folder / MESH_FILE, "m",

@@ -22,6 +22,7 @@ import numpy as np
 from safetensors.numpy import load_file, save_file
 
 import scout
+from scout.atomic import fsync_dir
 from scout.errors import ArtifactError
 from scout.ids import file_sha256
 from scout.routing.base import Router
@@ -68,14 +69,6 @@ def data_fingerprint(*arrays: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite: bool = False) -> Path:
     """Write ``router`` as an artifact directory at ``path`` and return it."""
     path = Path(path)
@@ -111,7 +104,7 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
         os.fsync(fh.fileno())
     with open(arrays_path, "rb+") as fh:
         os.fsync(fh.fileno())
-    _fsync_dir(tmp)
+    fsync_dir(tmp)
     if path.exists():
         old = path.parent / f".{path.name}.old-{os.getpid()}"
         path.rename(old)
@@ -119,7 +112,7 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
         shutil.rmtree(old)
     else:
         tmp.rename(path)
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
     return path
 
 

@@ -10,8 +10,7 @@ without pickle, so `all_metadata` must be a string array, not an object array.
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
+import io
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scout.atomic import write_bytes_atomic
 from scout.errors import InvalidInputError, MissingResourceError
 from scout.routing.splits import split_lighting
 
@@ -169,14 +169,7 @@ def write_scout_npz(path: str | Path, data: ScoutNpz) -> None:
     checked = ScoutNpz.from_arrays(data.y, data.embeddings, data.metadata, data.model_names, source=str(path))
     if not path.parent.is_dir():
         raise MissingResourceError(f"directory {path.parent} does not exist; create it before writing {path.name}")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, y_all=checked.y, all_embeddings=checked.embeddings, all_metadata=checked.metadata,
-                     model_names=np.asarray(checked.model_names))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()
+    np.savez(buffer, y_all=checked.y, all_embeddings=checked.embeddings, all_metadata=checked.metadata,
+             model_names=np.asarray(checked.model_names))
+    write_bytes_atomic(path, buffer.getvalue())
