@@ -23,6 +23,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
+from scout.atomic import fsync_dir, write_bytes_atomic
 from scout.errors import InvalidInputError, ScoutError
 from scout.reconstruct.contract import Model, ViewInput, ViewInvariantModel, ViewpointModel
 from scout.reconstruct.mesh_checks import check_output_mesh
@@ -75,22 +76,10 @@ def call_model(model: Model, payload: Payload, seed: int = 0) -> trimesh.Trimesh
 
 
 def write_mesh_atomic(mesh: trimesh.Trimesh, out_path: Path) -> None:
-    """Write ``mesh`` as binary PLY to a temporary name, fsync, then rename, so readers never see half a file."""
+    """Write ``mesh`` as binary PLY atomically (temp name, fsync, rename), so readers never see half a file."""
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(f".{out_path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as handle:
-            handle.write(trimesh.exchange.ply.export_ply(mesh, encoding="binary"))
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, out_path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    dir_fd = os.open(out_path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    write_bytes_atomic(out_path, trimesh.exchange.ply.export_ply(mesh, encoding="binary"))
+    fsync_dir(out_path.parent)
 
 
 def _peak_rss_mb(pid: int | str = "self") -> float:
