@@ -503,6 +503,22 @@ def demo(dask_address: Optional[str] = dask_options()[0], workers: int = dask_op
     run_pipeline_cli(config, dask_address, workers)
 
 
+@app.command("benchmark-data")
+def benchmark_data(size: int = typer.Option(256, help="Image size."),
+                   seeds: str = typer.Option("50-199", help="Evaluation seeds (the paper's 150)."),
+                   eval_metrics: str = typer.Option("dcd,cd_l1,iou", help="Metrics to evaluate routers on."),
+                   dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1]) -> None:
+    """The full benchmark warehouse: 78 ycb-pip scans + 48 builtin objects, gso15 and ycb13, flash and surround,
+    the whole pool, all seven metrics, every router on the paper's seeds. Long; prints progress with an ETA per
+    stage; stop it at any point (Ctrl-C, kill) and run it again to resume from what was stored."""
+    from flows.evaluate import ALL_ROUTERS
+    from flows.pipeline import PipelineConfig
+    config = PipelineConfig(datasets=[{"source": "builtin", "objects": 48}, {"source": "ycb-pip"}],
+                            protocols=["gso15", "ycb13"], lightings=["flash", "surround"], size=size,
+                            eval_metrics=split_list(eval_metrics), routers=ALL_ROUTERS, seeds=parse_seeds(seeds))
+    run_pipeline_cli(config, dask_address, workers)
+
+
 @app.command()
 def serve(interval: Optional[float] = typer.Option(None, help="Run every N seconds instead of the yaml's cron."),
           cron: Optional[str] = typer.Option(None, help="Override the cron schedule."),

@@ -1,23 +1,73 @@
-"""Gather the rows of a batch of task futures; one failing batch never loses the others' rows."""
+"""Gather task futures as they finish: store each one's rows at once (a stopped run keeps what finished),
+report progress with an ETA, and never let one failing batch lose the others' rows."""
 
 from __future__ import annotations
 
-from typing import Sequence
+import logging
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+from prefect.futures import as_completed
 
 
-def collect_results(futures: Sequence, labels: Sequence[str]) -> tuple[list, list[str]]:
-    """Each future's result (in order, skipping failures) and one 'label: error' line per future that raised."""
-    results: list = []
-    failures: list[str] = []
-    for future, label in zip(futures, labels):
+def progress_logger() -> logging.Logger:
+    """``scout.progress``: one line per update on stderr, outside Prefect's log capture (which is at WARNING)."""
+    logger = logging.getLogger("scout.progress")
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+    return logger
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+class Progress:
+    """Done/total units of one stage with elapsed time and an ETA from the rate so far: on the first update,
+    then at most every ``every_s``, and at the end."""
+
+    def __init__(self, stage: str, total: int, unit: str, every_s: float = 10.0) -> None:
+        self.stage, self.total, self.unit, self.every_s = stage, total, unit, every_s
+        self.done = 0
+        self.start = time.perf_counter()
+        self.last = float("-inf")
+        self.log = progress_logger()
+
+    def advance(self, units: int) -> None:
+        self.done += units
+        now = time.perf_counter()
+        if now - self.last < self.every_s and self.done < self.total:
+            return
+        self.last = now
+        elapsed = now - self.start
+        eta = elapsed / self.done * (self.total - self.done) if self.done else float("nan")
+        eta_text = _clock(eta) if eta == eta else "?"
+        self.log.info(f"  {self.stage}: {self.done}/{self.total} {self.unit}  elapsed {_clock(elapsed)}  ETA {eta_text}")
+
+
+def drain(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int], stage: str,
+          units: Sequence[int] | None = None, unit: str = "cells") -> tuple[int, list[str]]:
+    """Call ``store(result)`` for each future as soon as it completes; return (sum of what store returned,
+    one 'label: error' line per future that raised). ``units[i]`` is future i's share of the stage's work."""
+    units = list(units) if units is not None else [1] * len(futures)
+    index = {id(f): i for i, f in enumerate(futures)}
+    progress = Progress(stage, sum(units), unit)
+    stored, failures = 0, []
+    for future in as_completed(list(futures)):
+        i = index[id(future)]
         try:
-            results.append(future.result())
+            result = future.result()
         except Exception as exc:  # a task's own error: recorded, reported, and retried by the next run
-            failures.append(f"{label}: {type(exc).__name__}: {exc}")
-    return results, failures
+            failures.append(f"{labels[i]}: {type(exc).__name__}: {exc}")
+        else:
+            stored += store(result)
+        progress.advance(units[i])
+    failures.sort()  # completion order varies between runs; the report should not
+    return stored, failures
 
-
-def collect_rows(futures: Sequence, labels: Sequence[str]) -> tuple[list[dict], list[str]]:
-    """All rows of futures that return lists of rows, and the failure lines."""
-    results, failures = collect_results(futures, labels)
-    return [row for rows in results for row in rows], failures

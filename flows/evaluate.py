@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from prefect import flow
 
-from flows.collect import collect_results
+from flows.collect import drain
 from scout.ids import stable_hash
 from scout.routing.artifact import data_fingerprint
 from tasks.artifacts import ArtifactStore
@@ -68,20 +68,25 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     uri = store_eval_data(wh, data, fingerprint)
     done = {(r, s) for r, s in wh.rows("SELECT DISTINCT router, seed FROM evaluations WHERE run_id = ?", [run_id])}
     todo = [s for s in seeds if any((r, s) not in done for r in routers)]
-    futures = [evaluate_seed_task.submit(uri, seed, [r for r in routers if (r, seed) not in done], options)
-               for seed in todo]
-    results, failures = collect_results(futures, [f"seed {s}" for s in todo])
-    rows = [row for res in results for row in res]
     base = {"run_id": run_id, "dataset": dataset or "all", "metric": metric}
-    evaluations = [{**base, **{k: v for k, v in r.items() if k != "table"}} for r in rows if r["table"] == "evaluations"]
-    curves = [{"run_id": run_id, **{k: v for k, v in r.items() if k != "table"}}
-              for r in rows if r["table"] == "evaluation_curves"]
     params = {**options, "routers": routers, "seeds": seeds, "extractor": ext_name, "extractor_version": ext_version,
               "models": data.models, "kinds": data.kinds, "fingerprint": fingerprint, "data_uri": uri}
-    choices = [{"run_id": run_id, "router": p["router"], "seed": p["seed"], "view_id": str(data.view_ids[i]),
-                "chosen": p["models"][c], "best": p["models"][b]}
-               for p in rows if p["table"] == "policy" for i, c, b in zip(p["rows"], p["choice"], p["best"])]
-    counts = wh.insert_many({"evaluation_runs": [{**base, "params": params}], "evaluations": evaluations,
-                             "evaluation_curves": curves, "evaluation_choices": choices})
-    return {"stage": "evaluate", "run_id": run_id, "computed": counts.get("evaluations", 0), "failed": 0,
+    wh.insert("evaluation_runs", [{**base, "params": params}])
+    futures = [evaluate_seed_task.submit(uri, seed, [r for r in routers if (r, seed) not in done], options)
+               for seed in todo]
+
+    def store(rows: list[dict]) -> int:  # one seed's tables land together, so a stopped run resumes per seed
+        evaluations = [{**base, **{k: v for k, v in r.items() if k != "table"}}
+                       for r in rows if r["table"] == "evaluations"]
+        curves = [{"run_id": run_id, **{k: v for k, v in r.items() if k != "table"}}
+                  for r in rows if r["table"] == "evaluation_curves"]
+        choices = [{"run_id": run_id, "router": p["router"], "seed": p["seed"], "view_id": str(data.view_ids[i]),
+                    "chosen": p["models"][c], "best": p["models"][b]}
+                   for p in rows if p["table"] == "policy" for i, c, b in zip(p["rows"], p["choice"], p["best"])]
+        counts = wh.insert_many({"evaluations": evaluations, "evaluation_curves": curves,
+                                 "evaluation_choices": choices})
+        return counts.get("evaluations", 0)
+
+    computed, failures = drain(futures, [f"seed {s}" for s in todo], store, "evaluate", unit="seeds")
+    return {"stage": "evaluate", "run_id": run_id, "computed": computed, "failed": 0,
             "failures": failures, "seconds": round(time.perf_counter() - start, 2)}

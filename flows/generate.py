@@ -7,7 +7,7 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.collect import collect_rows
+from flows.collect import drain
 
 from scout.ids import view_id
 from scout.render.camera import protocol_views
@@ -73,8 +73,8 @@ def plan_ingest(wh: Warehouse, dataset: str | None = None, limit: int | None = N
 @flow(name="generate", log_prints=True)
 def generate_flow(data_dir: str, protocols: list[str], lightings: list[str], dataset: str | None = None,
                   width: int = 256, height: int = 256, fov_y_deg: float = 40.0, limit: int | None = None) -> dict:
-    """Render every missing (object, protocol view, lighting) cell, ingest missing real (BigBIRD) captures,
-    and insert the view rows in one transaction."""
+    """Render every missing (object, protocol view, lighting) cell and ingest missing real (BigBIRD) captures;
+    each object's view rows are inserted (in one transaction) as soon as its task finishes."""
     start = time.perf_counter()
     wh = Warehouse(Path(data_dir))
     plan = plan_generate(wh, dataset, protocols, lightings, width, height, fov_y_deg, limit)
@@ -82,7 +82,8 @@ def generate_flow(data_dir: str, protocols: list[str], lightings: list[str], dat
                for obj, cells in plan]
     real = plan_ingest(wh, dataset, limit)
     futures += [ingest_object_views.submit(obj, root, ids, str(wh.artifacts_dir)) for obj, root, ids in real]
-    rows, failures = collect_rows(futures, [obj["name"] for obj, _ in plan] + [obj["name"] for obj, _, _ in real])
-    inserted = wh.insert("views", rows)
+    labels = [obj["name"] for obj, _ in plan] + [obj["name"] for obj, _, _ in real]
+    units = [len(cells) for _, cells in plan] + [len(ids) for _, _, ids in real]
+    inserted, failures = drain(futures, labels, lambda rows: wh.insert("views", rows), "generate", units, "views")
     return {"stage": "generate", "computed": inserted, "skipped": 0, "failed": len(failures),
             "failures": failures, "objects": len(plan) + len(real), "seconds": round(time.perf_counter() - start, 2)}

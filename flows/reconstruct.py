@@ -11,7 +11,7 @@ from pathlib import Path
 import dask
 from prefect import flow
 
-from flows.collect import collect_rows
+from flows.collect import drain
 from scout.ids import recon_id
 from scout.reconstruct.contract import ModelKind, ModelSpec
 from scout.reconstruct.registry import list_models
@@ -83,13 +83,19 @@ def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: st
     wh.insert("models", model_rows(specs))
     cells = plan_reconstruct(wh, specs, dataset, retry_failed)
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
-    futures, labels = [], []
+    futures, labels, units = [], [], []
     for object_id, resources, group in batches(cells):
         with dask.annotate(resources=resources) if resources else nullcontext():
             futures.append(reconstruct_object_cells.submit(objects[object_id], group, str(wh.artifacts_dir), seed))
         labels.append(f"{objects[object_id]['name']} ({len(group)} cells)")
-    rows, failures = collect_rows(futures, labels)
-    changed = wh.insert("reconstructions", rows, on_conflict="update" if retry_failed else "nothing")
-    failed = sum(r["status"] != "ok" for r in rows)
+        units.append(len(group))
+    failed = 0
+
+    def store(rows: list[dict]) -> int:
+        nonlocal failed
+        failed += sum(r["status"] != "ok" for r in rows)
+        return wh.insert("reconstructions", rows, on_conflict="update" if retry_failed else "nothing")
+
+    changed, failures = drain(futures, labels, store, "reconstruct", units)
     return {"stage": "reconstruct", "computed": changed, "failed": failed, "failures": failures,
             "cells_failed": failed, "seconds": round(time.perf_counter() - start, 2)}

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.collect import collect_results
+from flows.collect import drain
 from scout.metrics.registry import get_metric, list_metrics
 from scout.register import RegistrationConfig
 from tasks.score import score_object_cells
@@ -71,13 +71,19 @@ def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | N
     plan = plan_score(wh, chosen, dataset)
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
     futures = [score_object_cells.submit(objects[oid], cells, seed) for oid, cells in plan.items()]
-    results, failures = collect_results(futures, [objects[oid]["name"] for oid in plan])
-    batch = {"registrations": [r for res in results for r in res["registrations"]],
-             "scores": [r for res in results for r in res["scores"]]}
-    counts = wh.insert_many(batch)
+    totals = {"scores": 0, "registrations": 0, "failed": 0}
+
+    def store(result: dict) -> int:  # an object's registrations and scores land together or not at all
+        counts = wh.insert_many({"registrations": result["registrations"], "scores": result["scores"]})
+        totals["registrations"] += counts.get("registrations", 0)
+        totals["failed"] += sum(r["failed"] for r in result["scores"])
+        return counts.get("scores", 0)
+
+    totals["scores"], failures = drain(futures, [objects[oid]["name"] for oid in plan], store, "score",
+                                       [len(cells) for cells in plan.values()], "reconstructions")
     with wh.connect() as con:
         for metric in chosen:
             create_wide_view(con, metric.name)
-    return {"stage": "score", "computed": counts.get("scores", 0), "registered": counts.get("registrations", 0),
-            "failed": sum(r["failed"] for r in batch["scores"]), "failures": failures,
+    return {"stage": "score", "computed": totals["scores"], "registered": totals["registrations"],
+            "failed": totals["failed"], "failures": failures,
             "seconds": round(time.perf_counter() - start, 2)}

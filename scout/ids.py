@@ -9,6 +9,9 @@ import re
 from scout.errors import UnsafeNameError
 
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+# Model names are keys, never path components (artifacts are named by recon_id), and carry a configuration
+# after '@' (scanner-tsdf@16); they still exclude '/', whitespace and quotes so they print and query safely.
+_MODEL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._@+-]{0,127}$")
 
 
 def stable_hash(*parts: object, length: int = 16) -> str:
@@ -32,6 +35,16 @@ def check_safe_name(name: str, what: str = "name") -> str:
         raise UnsafeNameError(
             f"{what} {name!r} is not a safe path component: use 1-128 characters from "
             "letters, digits, '.', '_' and '-', starting with a letter or digit"
+        )
+    return name
+
+
+def check_model_name(name: str, what: str = "model name") -> str:
+    """Return ``name`` if it is a valid model name (a safe name that may also hold '@' and '+'), else raise."""
+    if not isinstance(name, str) or not _MODEL_NAME.match(name):
+        raise UnsafeNameError(
+            f"{what} {name!r} is not a valid model name: use 1-128 characters from letters, digits, "
+            "'.', '_', '-', '@' and '+', starting with a letter or digit"
         )
     return name
 

@@ -220,7 +220,7 @@ def test_a_view_without_an_input_the_recipe_uses_is_rejected(tmp_path, view):
     ('name = "x"\nversion = "1"\ncommand = ["p", "{out}"]\nkind = "view_invariant"\n', r"field 'kind'"),
     ('name = "x"\nversion = "1"\ncommand = ["p", "{out}"]\ntimeout_s = 0\n', r"field 'timeout_s'"),
     ('name = "x"\nversion = "1"\ncommand = ["p", "{out}"]\ncolour = "red"\n', r"field 'colour': Extra inputs"),
-    ('name = "../evil"\nversion = "1"\ncommand = ["p", "{out}"]\n', r"field 'name'.*not a safe path component"),
+    ('name = "../evil"\nversion = "1"\ncommand = ["p", "{out}"]\n', r"field 'name'.*not a valid model name"),
     ('name = "x"\nversion = "1"\ncommand = ["p", "{out}"]\ncwd = "{workdir}"\n', r"field 'cwd'.*unknown placeholder"),
     ('name = "x"\nversion = "1"\ncommand = ["p", "{out"]\n', r"stray '\{'"),
     ('name = "x"\nversion = \n', r"not readable TOML"),

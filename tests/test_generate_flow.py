@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -59,21 +60,27 @@ def test_new_lighting_renders_only_new_views(rendered):
     assert wh.rows("SELECT lighting, count(*) FROM views GROUP BY ALL ORDER BY 1") == [("flash", 4), ("surround", 4)]
 
 
-def test_kill_9_mid_generate_then_rerun_completes_without_duplicates(tmp_path, prefect_server):
+def test_kill_9_mid_generate_keeps_finished_objects_then_rerun_completes_without_duplicates(tmp_path, prefect_server):
     data_dir = tmp_path / "killed"
     wh = Warehouse(data_dir)
     add_dataset(wh, "ycb-pip", limit=4)
     cmd = [sys.executable, "-m", "flows.cli", "--data-dir", str(data_dir), "generate", "--protocol", "ycb13",
-           "--lighting", "flash", "--size", "64", "--workers", "2"]
+           "--lighting", "flash", "--size", "64", "--workers", "1"]
     env = dict(os.environ)
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    deadline = time.time() + 240
-    views_dir = data_dir / "artifacts" / "views"
-    while time.time() < deadline and not any(views_dir.rglob("*_rgb.png")) and proc.poll() is None:
-        time.sleep(0.2)
+    done = None
+    for line in proc.stderr:  # the first progress line comes when the first object's rows are stored
+        match = re.search(r"generate: (\d+)/(\d+) views", line)
+        if match:
+            done, total = int(match[1]), int(match[2])
+            break
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    assert done is not None and 0 < done < total == 4 * 13
+    kept = Warehouse(data_dir, read_only=True).rows("SELECT count(*) FROM views")[0][0]
+    assert kept >= done  # what finished before the kill is stored, not recomputed
+    views_dir = data_dir / "artifacts" / "views"
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     rows = wh.query("SELECT view_id, image_uri, depth_uri, mask_uri FROM views").to_pylist()

@@ -222,3 +222,12 @@ def test_non_finite_metadata_is_refused_before_writing(tmp_path, data):
     with pytest.raises(ArtifactError, match="finite"):
         save_router(fitted("mean", data), tmp_path / "r", meta)
     assert not any(tmp_path.iterdir())
+
+
+def test_registry_model_names_with_configuration_train_and_round_trip(tmp_path, data):
+    """Pool names such as scanner-tsdf@16 are model names, not paths: routers and artifacts accept them."""
+    router = fitted("scout", data).with_view_invariant("scanner-tsdf@16", 0.01)
+    loaded = load_router(save_router(router, tmp_path / "router", meta_for(data)))
+    assert loaded.router.names[-1] == "scanner-tsdf@16"
+    with pytest.raises(ValueError, match="not a valid model name"):
+        router.with_view_invariant("../scanner", 0.01)

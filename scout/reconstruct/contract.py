@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 
 from scout.errors import InvalidInputError, ScoutError
+from scout.ids import check_model_name
 
 KNOWN_INPUTS = ("rgb", "depth", "mask", "K", "cam_to_world", "mesh")
 
@@ -50,6 +51,7 @@ class ModelSpec:
         if not self.name or not self.version:
             raise InvalidInputError(f"model spec needs a non-empty name and version (got {self.name!r}, "
                                     f"{self.version!r})")
+        check_model_name(self.name)
         if self.timeout_s <= 0:
             raise InvalidInputError(f"model {self.name!r}: timeout_s must be positive, got {self.timeout_s}")
 

@@ -33,7 +33,7 @@ from PIL import Image
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from scout.errors import InvalidInputError, MissingResourceError
-from scout.ids import check_safe_name
+from scout.ids import check_model_name
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
 from scout.reconstruct.mesh_checks import InvalidMeshError, check_output_mesh
 
@@ -111,7 +111,7 @@ class Recipe(BaseModel):
     @field_validator("name")
     @classmethod
     def _safe_name(cls, value: str) -> str:
-        return check_safe_name(value, "model name")
+        return check_model_name(value)
 
     @field_validator("kind")
     @classmethod

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from scout.errors import ArtifactError, InvalidInputError, ScoutError
-from scout.ids import check_safe_name
+from scout.ids import check_model_name
 from scout.routing.view_invariant import (
     FixedScore,
     ViewInvariantScore,
@@ -211,7 +211,7 @@ class Router(ABC):
         kinds = tuple(kinds)
         if len(kinds) != k or any(kd not in KINDS for kd in kinds):
             raise InvalidInputError(f"kinds must list one of {KINDS} per score column ({k}), got {kinds}")
-        names = [f"m{j}" for j in range(k)] if names is None else [check_safe_name(str(nm), "model name")
+        names = [f"m{j}" for j in range(k)] if names is None else [check_model_name(str(nm))
                                                                   for nm in names]
         if len(names) != k or len(set(names)) != k:
             raise InvalidInputError(f"names must be {k} distinct model names, got {names}")
@@ -275,7 +275,7 @@ class Router(ABC):
         """
         self._require_fitted()
         self._refuse_if_coupled(f"adding view-invariant method {name!r}")
-        check_safe_name(name, "model name")
+        check_model_name(name)
         existing = {c.name: c for c in self.columns}
         if name in existing and existing[name].kind != VIEW_INVARIANT:
             raise InvalidInputError(f"{name!r} is a viewpoint-dependent column of this router; pick another name")
