@@ -3,10 +3,10 @@
 1. Cost: every model on 512x512 views of several YCB scans, run as the pipeline runs them (one
    long-lived isolated child per model, one BLAS thread): median wall time and peak memory per call,
    and the spread between the fastest and slowest model's median.
-2. Complementarity: on diverse meshes x the gso15 (35-85 degrees elevation) and ycb13 (5-90 degrees)
-   protocols, the share of views on which each model has the lowest symmetric Chamfer-L1 to the
-   ground truth after centring both meshes (a simple proxy for the registered scores the pipeline
-   computes).
+2. Complementarity: on the built-in set (default; or ten diverse YCB scans, --set ycb) x the gso15
+   (35-85 degrees elevation) and ycb13 (5-90 degrees) protocols, the share of views on which each model
+   has the lowest symmetric Chamfer-L1 to the ground truth after centring both meshes (a simple proxy
+   for the registered scores the pipeline computes; the demo's warehouse has the registered ones).
 
 Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick]
 """
@@ -86,15 +86,20 @@ def centred(points: np.ndarray) -> np.ndarray:
     return points - points.mean(axis=0)
 
 
-def bench_complementarity(objects: tuple[str, ...], size: int, protocol: str) -> None:
+def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
+    from scout.catalog.builtin import generate_builtin
+
+    return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
+
+
+def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str) -> None:
     angles = protocol_views(protocol)
     wins: Counter[str] = Counter()
     errors: dict[str, list[float]] = {m: [] for m in MODELS}
     models = {m: get_model(m) for m in MODELS}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
-    print(f"\n== complementarity: {len(objects)} meshes x {protocol} ({len(angles)} views) at {size}x{size} ==")
-    for name in objects:
-        mesh = ycb_mesh(name)
+    print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(angles)} views) at {size}x{size} ==")
+    for name, mesh in meshes.items():
         truth = centred(sample_surface(mesh, SAMPLES, seed=0))
         row = Counter()
         for view in views_of(mesh, angles, size):
@@ -127,12 +132,18 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--skip-cost", action="store_true")
     parser.add_argument("--skip-mix", action="store_true")
     parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
+    parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"), help="meshes of the complementarity check")
+    parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
     args = parser.parse_args(argv)
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
     if not args.skip_mix:
+        if args.set == "builtin":
+            meshes = builtin_meshes(4 if args.quick else args.objects)
+        else:
+            meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
         for protocol in args.protocols.split(","):
-            bench_complementarity(MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS, args.size, protocol)
+            bench_complementarity(meshes, args.size, protocol)
 
 
 if __name__ == "__main__":

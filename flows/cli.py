@@ -484,7 +484,9 @@ def pipeline(
     run_pipeline_cli(config, dask_address, workers)
 
 
-DEMO_PROTOCOL = "custom:35@30;60@120;85@210"  # three of gso15's fifteen views, one per azimuth
+# Two of gso15's fifteen views (a low and a high one): scoring (~2.5 s per reconstruction, mostly
+# registration) dominates the demo, and 22 objects x 2 views keep it within its 15-minute budget.
+DEMO_PROTOCOL = "custom:35@30;75@210"
 
 
 @app.command()
@@ -497,7 +499,7 @@ def demo(dask_address: Optional[str] = dask_options()[0], workers: int = dask_op
     # per-object work together; the demo leaves it out to fit its time budget (scout pipeline runs it).
     models = [s.name for s in list_models() if not s.name.startswith("photogrammetry")]
     config = PipelineConfig(
-        datasets=[{"source": "builtin", "objects": 20}, {"source": "ycb-pip", "limit": 4}],
+        datasets=[{"source": "builtin", "objects": 20}, {"source": "ycb-pip", "limit": 2}],
         protocols=[DEMO_PROTOCOL], lightings=["flash"], size=128, models=models, eval_metrics=["dcd"],
         routers=ALL_ROUTERS, seeds=list(range(50, 55)))
     run_pipeline_cli(config, dask_address, workers)

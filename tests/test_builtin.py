@@ -161,3 +161,23 @@ def test_preview_sheet_renders_objects(objects):
     assert sheet.shape == (64, 128, 3)
     background = np.array([237, 237, 237])
     assert (np.abs(sheet.astype(int) - background).sum(axis=2) > 30).mean() > 0.1
+
+
+def test_catalog_stage_skips_a_current_builtin_set_and_regenerates_a_changed_one(tmp_path):
+    from flows.catalog import add_dataset
+    from warehouse import Warehouse
+
+    wh = Warehouse(tmp_path / "data")
+    assert add_dataset(wh, "builtin", objects=3)["added"] == 3
+    folder = wh.artifacts_dir / "meshes" / "builtin"
+    stamps = {p: p.stat().st_mtime_ns for p in folder.rglob("mesh.obj")}
+    assert add_dataset(wh, "builtin", objects=3)["added"] == 0
+    assert {p: p.stat().st_mtime_ns for p in folder.rglob("mesh.obj")} == stamps  # not regenerated
+    assert add_dataset(wh, "builtin", objects=4)["added"] == 1  # a larger set adds only the new object
+    damaged = sorted(stamps)[0]
+    original = damaged.read_bytes()
+    damaged.write_text("o broken\n")  # a changed file is noticed (sha256) and rewritten
+    assert add_dataset(wh, "builtin", objects=4)["added"] == 0
+    assert damaged.read_bytes() == original
+    with pytest.raises(InvalidInputError, match="seed 0, not 1"):
+        add_dataset(wh, "builtin", objects=4, seed=1)
