@@ -467,11 +467,12 @@ def pipeline(
     eval_metrics: str = typer.Option("dcd", help="Metrics to evaluate routers on."),
     routers: str = typer.Option("all", help="Routers to evaluate."),
     seeds: str = typer.Option("50-199", help="Evaluation seeds."),
+    stages: Optional[str] = typer.Option(None, help="Only these stages, e.g. generate,reconstruct (default: all)."),
     dask_address: Optional[str] = dask_options()[0], workers: int = dask_options()[1],
 ) -> None:
     """Run every stage incrementally: catalog, generate, reconstruct, score, features, train, evaluate, report."""
     from flows.evaluate import ALL_ROUTERS
-    from flows.pipeline import PipelineConfig
+    from flows.pipeline import STAGES, PipelineConfig
     datasets = []
     for item in source:
         src, _, path = item.partition("=")
@@ -480,7 +481,10 @@ def pipeline(
     config = PipelineConfig(datasets=datasets, protocols=split_list(protocol), lightings=split_list(lighting),
                             size=size, models=split_list(models) if models else None,
                             metrics=split_list(metrics) if metrics else None, eval_metrics=split_list(eval_metrics),
-                            routers=ALL_ROUTERS if routers == "all" else split_list(routers), seeds=parse_seeds(seeds))
+                            routers=ALL_ROUTERS if routers == "all" else split_list(routers), seeds=parse_seeds(seeds),
+                            stages=tuple(split_list(stages)) if stages else STAGES)
+    if set(config.stages) - set(STAGES):
+        fail(f"unknown stages {sorted(set(config.stages) - set(STAGES))}; choose from {', '.join(STAGES)}")
     run_pipeline_cli(config, dask_address, workers)
 
 

@@ -12,6 +12,9 @@ from typing import Callable, Iterator
 from flows.runtime import configure_environment, dask_task_runner, prefect_api
 
 
+STAGES = ("catalog", "generate", "reconstruct", "score", "features", "train", "evaluate", "report")
+
+
 @dataclass
 class PipelineConfig:
     """What to build: which datasets, views, models, metrics, routers and seeds."""
@@ -27,7 +30,7 @@ class PipelineConfig:
     eval_metrics: list[str] = field(default_factory=lambda: ["dcd"])
     routers: list[str] | None = None
     seeds: list[int] = field(default_factory=lambda: list(range(50, 200)))
-    report: bool = True
+    stages: tuple[str, ...] = STAGES  # a subset runs only those (in pipeline order), e.g. for benchmarks
 
 
 @contextmanager
@@ -62,27 +65,32 @@ def run_pipeline(data_dir: Path, config: PipelineConfig, dask_address: str | Non
         summaries.append(summary)
         progress(summary)
 
-    start = time.perf_counter()
-    added = 0
-    for spec in config.datasets:
-        added += add_dataset(wh, spec["source"], Path(spec["path"]) if spec.get("path") else None,
-                             spec.get("name"), spec.get("objects"), spec.get("seed", 0), spec.get("limit"))["added"]
-    record({"stage": "catalog", "computed": added, "failed": 0, "seconds": round(time.perf_counter() - start, 2)})
-    with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
-        def stage(flow_fn, **params):
-            runner = dask_task_runner(address=address)
-            record(flow_fn.with_options(task_runner=runner)(data_dir=str(data_dir), **params))
-
-        stage(generate_flow, protocols=config.protocols, lightings=config.lightings, width=config.size,
-              height=config.size)
-        stage(reconstruct_flow, models=config.models)
-        stage(score_flow, metrics=config.metrics)
-        stage(features_flow, extractor=config.extractor)
-        stage(train_flow, metric=config.train_metric, router="scout", extractor=config.extractor)
-        for metric in config.eval_metrics:
-            stage(evaluate_flow, metric=metric, routers=config.routers, seeds=config.seeds,
-                  extractor=config.extractor)
-    if config.report:
+    unknown = sorted(set(config.stages) - set(STAGES))
+    if unknown:
+        raise ValueError(f"unknown pipeline stages {unknown}; choose from {', '.join(STAGES)}")
+    wanted = set(config.stages)
+    if "catalog" in wanted:
+        start = time.perf_counter()
+        added = 0
+        for spec in config.datasets:
+            added += add_dataset(wh, spec["source"], Path(spec["path"]) if spec.get("path") else None,
+                                 spec.get("name"), spec.get("objects"), spec.get("seed", 0), spec.get("limit"))["added"]
+        record({"stage": "catalog", "computed": added, "failed": 0, "seconds": round(time.perf_counter() - start, 2)})
+    flows = [("generate", generate_flow, {"protocols": config.protocols, "lightings": config.lightings,
+                                          "width": config.size, "height": config.size}),
+             ("reconstruct", reconstruct_flow, {"models": config.models}),
+             ("score", score_flow, {"metrics": config.metrics}),
+             ("features", features_flow, {"extractor": config.extractor}),
+             ("train", train_flow, {"metric": config.train_metric, "router": "scout", "extractor": config.extractor})]
+    flows += [("evaluate", evaluate_flow, {"metric": metric, "routers": config.routers, "seeds": config.seeds,
+                                           "extractor": config.extractor}) for metric in config.eval_metrics]
+    flows = [f for f in flows if f[0] in wanted]
+    if flows:
+        with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
+            for _, flow_fn, params in flows:
+                runner = dask_task_runner(address=address)
+                record(flow_fn.with_options(task_runner=runner)(data_dir=str(data_dir), **params))
+    if "report" in wanted:
         start = time.perf_counter()
         from flows.report import build_report
         path = build_report(data_dir)

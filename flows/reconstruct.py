@@ -84,7 +84,7 @@ def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: st
     cells = plan_reconstruct(wh, specs, dataset, retry_failed)
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
     futures, labels, units = [], [], []
-    for object_id, resources, group in batches(cells):
+    for object_id, resources, group in sorted(batches(cells), key=lambda b: -len(b[2])):  # longest first
         with dask.annotate(resources=resources) if resources else nullcontext():
             futures.append(reconstruct_object_cells.submit(objects[object_id], group, str(wh.artifacts_dir), seed))
         labels.append(f"{objects[object_id]['name']} ({len(group)} cells)")

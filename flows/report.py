@@ -33,6 +33,7 @@ BASELINE_ROUTER = "mean"  # the input-agnostic router every regret is normalized
 ORACLE_ROUTER = "oracle"
 SE_CONVENTION = "ycb"  # std(ddof=0)/√n, as the regret_summary view computes it
 SHEET_OBJECTS = 4
+MODEL_SHEET_ROWS = 6
 MAX_ELEVATION_GROUPS = 8  # more distinct elevations than this are grouped into low/high bands
 _CSS = """
 body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;color:#1d2330;background:#f6f7f9;margin:0}
@@ -53,6 +54,8 @@ img{max-width:100%;height:auto;border:1px solid #dde1e7;margin:4px 0}
 p.note{color:#6b7280;font-style:italic} p.caption{font-size:13px;color:#3a4456}
 p.policy{background:#f1f6fd;border-left:4px solid #1f3a5f;padding:8px 12px}
 .figs{display:flex;flex-wrap:wrap;gap:12px}
+.model-sheets{display:flex;flex-wrap:wrap;gap:10px} figure.model-sheet{margin:0;width:230px}
+figure.model-sheet figcaption{font-size:13px;font-weight:600;text-align:center}
 """
 
 
@@ -250,8 +253,8 @@ def _sheet_recons(db: Reader, view_id: str, object_id: str) -> list[tuple]:
 
 # ---------------------------------------------------------------- models
 
-def models_section(db: Reader) -> Section:
-    """Measured costs beside declared ones, failure rates, and mean/median score per metric."""
+def models_section(db: Reader, figures: Path) -> Section:
+    """Measured costs beside declared ones, failure rates, mean/median score per metric, a sheet per model."""
     costs = db.rows("SELECT model, model_version, kind, declared_costs, median_wall_s, median_peak_mem_mb, runs,"
                     " failures FROM model_costs")
     if not costs:
@@ -267,7 +270,47 @@ def models_section(db: Reader) -> Section:
                    groups=[("", 3), ("measured", 5), ("declared", len(keys))] if keys else None)]
     parts.append("<h3>Scores</h3>")
     parts.append(_score_table(db, [row[0] for row in costs]))
+    parts.append("<h3>Reconstructions per model</h3>")
+    parts.append(_model_sheets(db, figures))
     return Section("models", "Models", "".join(parts))
+
+
+def _model_sheets(db: Reader, figures: Path) -> str:
+    """One PNG per current model: a row per object (one per category first; low and high views alternating)
+    with the view, that model's mesh as the model returned it, and the ground truth, from the view's camera."""
+    candidates = db.rows(
+        "SELECT v.view_id, v.object_id, o.name, v.elevation, v.width, v.height, v.K, v.cam_to_world, v.image_uri,"
+        " v.camera_uri, v.distance, o.mesh_uri, o.texture_uri, o.units FROM (SELECT o.*, row_number() OVER"
+        " (PARTITION BY coalesce(o.category, '') ORDER BY o.dataset, o.name) AS rank FROM objects o WHERE o.valid"
+        " AND o.mesh_uri IS NOT NULL) o JOIN views v USING (object_id) WHERE v.K IS NOT NULL AND v.image_uri IS NOT"
+        " NULL AND v.elevation IS NOT NULL ORDER BY o.rank, o.category NULLS LAST, o.name, v.lighting <> 'flash',"
+        " v.elevation, v.azimuth, v.view_id")
+    by_object: dict[str, list[tuple]] = {}
+    for row in candidates:
+        by_object.setdefault(row[1], []).append(row)
+    views = [rows[0] if i % 2 == 0 else rows[-1]  # lowest, then highest elevation, alternating
+             for i, rows in enumerate(list(by_object.values())[:MODEL_SHEET_ROWS])]
+    models = [m for (m,) in db.rows("SELECT model FROM current_models ORDER BY kind <> 'viewpoint_dependent', model")]
+    if not views or not models:
+        return note("no reconstructions yet — run scout reconstruct")
+    parts = []
+    for model in models:
+        rows = []
+        for (view_id, object_id, name, elevation, width, height, K, c2w, image_uri, camera_uri, distance,
+             mesh_uri, texture_uri, units) in views:
+            camera = view_camera(K, c2w, width, height, read_camera_json(camera_uri), distance)
+            status, uri, _ = {m: rest for m, *rest in _sheet_recons(db, view_id, object_id)}.get(
+                model, ("missing", None, None))
+            rows.append(SheetRow(camera, (
+                SheetCell(f"{name} e{elevation:g}", image_uri=image_uri),
+                SheetCell(model if status == "ok" else status, mesh_uri=uri if status == "ok" else None),
+                SheetCell("ground truth", mesh_uri=mesh_uri, texture_uri=texture_uri, units=units or "m"))))
+        write_contact_sheet(rows, figures / f"model_{model}.png")
+        parts.append(f'<figure class="model-sheet">{figure(f"figures/model_{model}.png", f"{model} contact sheet")}'
+                     f"<figcaption>{esc(model)}</figcaption></figure>")
+    text = ("Per model: the view, the model's mesh as the model returned it (world frame) and the ground truth, "
+            "rendered from the view's camera; a view-invariant model shows its one mesh per object.")
+    return '<div class="model-sheets">' + "".join(parts) + "</div>" + caption(text)
 
 
 def score_stats(db: Reader) -> list[tuple]:
@@ -577,7 +620,7 @@ def build_report(data_dir: Path, out_dir: Path | None = None, run_id: str | None
     with wh.connect(read_only=True) as con:
         db = Reader(con, wh.path)
         runs = evaluation_runs(db, run_id)
-        sections = [dataset_section(db, figures), models_section(db), regret_section(db, runs),
+        sections = [dataset_section(db, figures), models_section(db, figures), regret_section(db, runs),
                     deferral_section(db, runs, figures), policy_section(db, runs, figures)]
         version = db.rows("SELECT max(version) FROM schema_migrations")[0][0]
     page = out / "index.html"

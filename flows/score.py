@@ -1,5 +1,6 @@
 """Flow `score`: plan the missing (reconstruction, metric) cells, register what is not registered,
-score per object on Dask, insert registrations and scores in one transaction, refresh the wide views."""
+score on Dask in balanced per-object chunks, insert each chunk's registrations and scores in one transaction,
+refresh the wide views."""
 
 from __future__ import annotations
 
@@ -17,6 +18,24 @@ from tasks.score import score_object_cells
 from warehouse import Warehouse
 from warehouse.plan import valid_objects
 from warehouse.views import create_wide_view
+
+
+CHUNK = 6  # reconstructions per task: enough to share an object's ground-truth cache, small enough to balance
+
+
+def balanced_tasks(plan: dict[str, list[dict]], chunk: int = CHUNK) -> list[tuple[str, list[dict]]]:
+    """(object_id, cells) tasks: each object's cells in near-equal chunks of at most ``chunk``, largest first,
+    so the last tasks to finish are short ones and the workers end together (longest-processing-time order)."""
+    tasks = []
+    for oid, cells in plan.items():
+        parts = -(-len(cells) // chunk)
+        base, extra = divmod(len(cells), parts)
+        start = 0
+        for i in range(parts):
+            size = base + (i < extra)
+            tasks.append((oid, cells[start:start + size]))
+            start += size
+    return sorted(tasks, key=lambda task: -len(task[1]))  # stable: ties keep the plan's order
 
 
 def select_metrics(names: list[str] | None):
@@ -70,7 +89,8 @@ def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | N
     wh.insert("metrics", metric_rows(chosen))
     plan = plan_score(wh, chosen, dataset)
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
-    futures = [score_object_cells.submit(objects[oid], cells, seed) for oid, cells in plan.items()]
+    tasks = balanced_tasks(plan)
+    futures = [score_object_cells.submit(objects[oid], cells, seed) for oid, cells in tasks]
     totals = {"scores": 0, "registrations": 0, "failed": 0}
 
     def store(result: dict) -> int:  # an object's registrations and scores land together or not at all
@@ -79,8 +99,8 @@ def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | N
         totals["failed"] += sum(r["failed"] for r in result["scores"])
         return counts.get("scores", 0)
 
-    totals["scores"], failures = drain(futures, [objects[oid]["name"] for oid in plan], store, "score",
-                                       [len(cells) for cells in plan.values()], "reconstructions")
+    totals["scores"], failures = drain(futures, [objects[oid]["name"] for oid, _ in tasks], store, "score",
+                                       [len(cells) for _, cells in tasks], "reconstructions")
     with wh.connect() as con:
         for metric in chosen:
             create_wide_view(con, metric.name)

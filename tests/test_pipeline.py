@@ -48,3 +48,13 @@ def test_rerun_computes_nothing(piped):
     computed = {parts[0]: int(parts[1]) for parts in lines}
     assert {k: v for k, v in computed.items() if k != "report"} == {
         "catalog": 0, "generate": 0, "reconstruct": 0, "score": 0, "features": 0, "train": 0, "evaluate": 0}
+
+
+def test_score_tasks_are_balanced_chunks_longest_first():
+    from flows.score import balanced_tasks
+
+    plan = {"a": [{"recon_id": f"a{i}"} for i in range(13)], "b": [{"recon_id": "b0"}], "c": [{"recon_id": "c0"},
+                                                                                             {"recon_id": "c1"}]}
+    tasks = balanced_tasks(plan, chunk=6)
+    assert [(oid, len(cells)) for oid, cells in tasks] == [("a", 5), ("a", 4), ("a", 4), ("c", 2), ("b", 1)]
+    assert [c["recon_id"] for oid, cells in tasks if oid == "a" for c in cells] == [f"a{i}" for i in range(13)]

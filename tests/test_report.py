@@ -330,7 +330,9 @@ def test_report_renders_warehouse_numbers_in_chromium(built, tmp_path):
     assert "on Bottle the truly best model is most often support-extrude (scout picks lathe most)" in text
 
     # images: every src exists next to the page, and the page as drawn is not blank
-    assert len(dom.images) == 1 + 2 + 2
+    models = [m for (m,) in wh.rows("SELECT model FROM current_models")]
+    assert len(dom.images) == 1 + len(models) + 2 + 2  # contact sheet, one sheet per model, deferral, policy
+    assert {f"figures/model_{m}.png" for m in models} <= set(dom.images)
     for src in dom.images:
         assert (page.parent / src).is_file(), src
         picture = np.asarray(Image.open(page.parent / src).convert("L"), dtype=float)
