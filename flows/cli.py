@@ -598,5 +598,16 @@ def show_view(view_id: str = typer.Argument(..., help="A view_id from the views 
         console.print(str(p.resolve()))
 
 
+def run() -> None:
+    """Console entry point: scout's own errors (bad input, missing warehouse or weights) print as one line
+    naming what to do, with exit status 2, instead of a traceback."""
+    from scout.errors import ScoutError
+    try:
+        app()
+    except ScoutError as exc:
+        err.print(f"[red]error:[/red] {exc}")
+        raise SystemExit(2) from None
+
+
 if __name__ == "__main__":
-    app()
+    run()

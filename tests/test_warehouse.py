@@ -92,3 +92,13 @@ def test_new_metric_version_replaces_the_old_in_views(data_dir):
     wh.execute("INSERT INTO metrics (metric, metric_version, direction, worst_value, registered_at)"
                " VALUES ('dcd', '2', 'lower', 1.0, current_timestamp + INTERVAL 1 SECOND)")
     assert wh.rows("SELECT count(*) FROM score_long") == [(0,)]  # v2 has no scores yet: nothing stale shown
+
+
+def test_cli_reports_a_missing_warehouse_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "flows.cli", "--data-dir", str(tmp_path / "none"), "sql", "SELECT 1"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "no warehouse at" in proc.stderr and "scout init" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
