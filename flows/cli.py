@@ -607,6 +607,10 @@ def run() -> None:
     except ScoutError as exc:
         err.print(f"[red]error:[/red] {exc}")
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        err.print("[yellow]interrupted[/yellow]: every task that finished is stored; run the same command again "
+                  "to resume with what is missing")
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":
