@@ -304,3 +304,74 @@ def test_fit_without_categories_skips_smoothing(data):
         train.X, train.S, train.objects, None, train.kinds, False, seed=0, names=train.names)
     unsmoothed = fit("scout-nodc", train, smoothing=False)
     np.testing.assert_array_equal(no_tags.predict_utilities(test.X), unsmoothed.predict_utilities(test.X))
+
+
+@pytest.mark.parametrize("shape", [(300, 40), (30, 120)])
+def test_fit_ridge_matches_sklearn_for_tall_and_wide_features(shape):
+    """Primal (n >= d) and dual (n < d) Cholesky solves give sklearn Ridge's coefficients and intercepts."""
+    from sklearn.linear_model import Ridge
+
+    from scout.routing.routers.ridge import fit_ridge
+
+    rng = np.random.default_rng(3)
+    X = (rng.normal(size=shape) + 5.0).astype(np.float32)  # an offset: centring matters
+    Y = X[:, :3].astype(np.float64) @ rng.normal(size=(3, 2)) + rng.normal(scale=0.1, size=(shape[0], 2))
+    expected = Ridge(alpha=7.0).fit(X.astype(np.float64), Y)
+    coef, intercept = fit_ridge(X, Y, 7.0)
+    np.testing.assert_allclose(coef, expected.coef_, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(intercept, expected.intercept_, rtol=1e-4, atol=1e-5)
+    coef1, intercept1 = fit_ridge(X, Y[:, 1], 7.0)  # one target: d coefficients and a scalar intercept
+    assert coef1.shape == (shape[1],) and np.ndim(intercept1) == 0
+    np.testing.assert_allclose(coef1, coef[1], rtol=1e-6, atol=1e-9)
+
+
+def test_mf_scores_are_the_bilinear_reference_form():
+    """s(x, m) = w . ((P x) * e_m) + b, computed as x . (P^T (w * e_m)) + b: the same function."""
+    from scout.routing.routers.matrix_factorization import BilinearScorer
+
+    torch.manual_seed(0)
+    net = BilinearScorer(24, 4, 8)
+    x, ids = torch.randn(10, 24), torch.arange(10) % 4
+    with torch.no_grad():
+        reference = net.linear(net.prompt_proj(x) * net.model_embeddings(ids)).squeeze(-1)
+        np.testing.assert_allclose(net(x, ids).numpy(), reference.numpy(), rtol=1e-5, atol=1e-6)
+        every = net.all_models(x)
+        np.testing.assert_allclose(every[torch.arange(10), ids].numpy(), reference.numpy(), rtol=1e-5, atol=1e-6)
+
+
+def test_memo_reuses_only_identical_inputs():
+    from scout.routing.memo import content_digest, memoized
+
+    a = np.arange(12, dtype=np.float32).reshape(3, 4)
+    assert content_digest(a) == content_digest(a.copy())
+    assert content_digest(a) != content_digest(a.reshape(4, 3)) != content_digest(a.astype(np.float64))
+    b = a.copy()
+    b[2, 3] += 1
+    assert content_digest(a) != content_digest(b)
+    calls = []
+    assert memoized(("test", content_digest(a)), lambda: calls.append(1) or 5) == 5
+    assert memoized(("test", content_digest(a.copy())), lambda: calls.append(1) or 6) == 5
+    assert len(calls) == 1
+
+
+def test_zooter_reuses_the_scout_nodc_network_exactly(fitted, data):
+    train, test = data
+    fresh = fit("zooter", train)  # fitted after scout-nodc on the same rows: a memo hit
+    np.testing.assert_array_equal(fresh.predict_utilities(test.X), fitted["scout-nodc"].predict_utilities(test.X))
+    other = fit("zooter", train, seed=5)
+    assert not np.array_equal(other.predict_utilities(test.X), fresh.predict_utilities(test.X))
+
+
+def test_knn_blocks_give_the_same_neighbours_as_one_pass():
+    """Queries split over GEMM blocks and re-ranking chunks get exactly the neighbours of a brute-force float64 pass."""
+    from scout.routing.routers import nearest
+
+    rng = np.random.default_rng(4)
+    train = rng.normal(size=(500, 16)).astype(np.float32)
+    Y = rng.normal(size=(500, 3))
+    queries = rng.normal(size=(nearest._BLOCK + 37, 16)).astype(np.float32)
+    dist = ((queries[:, None, :].astype(np.float64) - train[None].astype(np.float64)) ** 2).sum(axis=2)
+    expected = Y[np.argsort(dist, axis=1, kind="stable")[:, :7]].mean(axis=1)
+    np.testing.assert_allclose(nearest.knn_mean(train, nearest.sq_norms(train), Y, queries, 7), expected,
+                               rtol=1e-12, atol=1e-12)
+

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from scout.routing.base import VIEW_INVARIANT, Router, TrainingData, UnsupportedCostError
-from scout.routing.routers.networks import load_module_arrays, mlp, module_arrays, net_seed, seeded_torch
+from scout.routing.routers.networks import FUSED, load_module_arrays, mlp, module_arrays, net_seed, seeded_torch
 
 
 def cosine_matrix(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -120,7 +120,8 @@ class RouterDCRouter(Router):
         n, batch, steps = X.shape[0], int(p["batch_size"]), int(p["steps"])
         with seeded_torch(seed):
             self._net = self._new_net(data.X.shape[1])
-            optimizer = torch.optim.AdamW(self._net.parameters(), lr=float(p["lr"]), weight_decay=float(p["weight_decay"]))
+            optimizer = torch.optim.AdamW(self._net.parameters(), lr=float(p["lr"]), weight_decay=float(p["weight_decay"]),
+                                          **FUSED)
             pair_rng = torch.Generator().manual_seed(seed + 1)
             shuffle_rng = torch.Generator().manual_seed(seed)
             self._net.train()
@@ -131,11 +132,11 @@ class RouterDCRouter(Router):
                 order = torch.randperm(n, generator=shuffle_rng)
                 for start in range(0, n, batch):
                     idx = order[start:start + batch]
-                    logits, hidden = self._net(X[idx], float(p["T"]))
-                    loss = sample_llm_loss(logits, scores[idx], int(p["top_k"]), int(p["last_k"]))
+                    logits, hidden = self._net(X.index_select(0, idx), float(p["T"]))
+                    loss = sample_llm_loss(logits, scores.index_select(0, idx), int(p["top_k"]), int(p["last_k"]))
                     if float(p["cluster_loss_weight"]):
-                        loss = loss + float(p["cluster_loss_weight"]) * cluster_loss(hidden, clusters[idx], int(p["H"]),
-                                                                                   pair_rng)
+                        loss = loss + float(p["cluster_loss_weight"]) * cluster_loss(
+                            hidden, clusters.index_select(0, idx), int(p["H"]), pair_rng)
                     optimizer.zero_grad()
                     loss.backward()
                     optimizer.step()
