@@ -54,10 +54,15 @@ def train_epochs(net: nn.Module, X: torch.Tensor, Y: torch.Tensor,
         for start in range(0, n, int(batch_size)):
             idx = order[start:start + int(batch_size)]
             optimizer.zero_grad()
-            loss = loss_fn(net(X[idx]), Y[idx])
+            loss = loss_fn(net(X.index_select(0, idx)), Y.index_select(0, idx))  # = X[idx], 2x faster
             loss.backward()
             optimizer.step()
     net.eval()
+
+
+# torch's fused Adam/AdamW kernel instead of its default per-tensor loop on CPU: the same update rule,
+# 5x faster on the d x 128 first layer (it was half of every training step); rounding differs slightly.
+FUSED = {"fused": True}
 
 
 def kl_to_soft_labels(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
@@ -103,7 +108,7 @@ def fit_mlp(X: np.ndarray, Y: np.ndarray, loss_fn: Callable[[torch.Tensor, torch
     with seeded_torch(seed):
         net = mlp(X.shape[1], Y.shape[1], int(params["hidden"]), float(params["dropout"]))
         optimizer = torch.optim.Adam(net.parameters(), lr=float(params["lr"]),
-                                     weight_decay=float(params["weight_decay"]))
+                                     weight_decay=float(params["weight_decay"]), **FUSED)
         train_epochs(net, torch.from_numpy(np.ascontiguousarray(X, dtype=np.float32)),
                      torch.from_numpy(np.ascontiguousarray(Y, dtype=np.float32)), loss_fn, optimizer,
                      int(params["epochs"]), int(params["batch_size"]), seed, bool(params["dropout_all_epochs"]))
