@@ -10,7 +10,6 @@ is fsynced and renamed into place, so a crash never leaves a half-written artifa
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -26,6 +25,7 @@ from scout.atomic import fsync_dir
 from scout.errors import ArtifactError
 from scout.ids import file_sha256
 from scout.routing.base import Router
+from scout.routing.memo import content_digest
 from scout.routing.registry import UnknownRouterError, router_class
 
 SCHEMA = "scout.router-artifact"
@@ -58,15 +58,7 @@ class LoadedRouter:
 
 def data_fingerprint(*arrays: np.ndarray) -> str:
     """sha256 over the shapes, dtypes and bytes of the training arrays (features, scores, object ids...)."""
-    digest = hashlib.sha256()
-    for arr in arrays:
-        arr = np.asarray(arr)
-        if arr.dtype == object:
-            arr = np.asarray([str(v) for v in arr.reshape(-1)]).reshape(arr.shape)
-        arr = np.ascontiguousarray(arr)
-        digest.update(f"{arr.shape}|{arr.dtype.str}|".encode())
-        digest.update(arr.tobytes())
-    return digest.hexdigest()
+    return content_digest(*arrays, algorithm="sha256")
 
 
 def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite: bool = False) -> Path:
