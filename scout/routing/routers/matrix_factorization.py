@@ -4,6 +4,13 @@ s(x, m) = w . ((P x) * e_m) + b with P: d -> 32 (no bias), e_m = Embedding(k1, 3
 and a final Linear(32, 1) with bias, trained by MSE on every (image, model) pair of raw scores with
 AdamW(5e-4, wd 1e-4), batch 128, 10 epochs. Pairs are indexed rather than materialised: pair p is
 image p // k1 and model p % k1, the order of np.repeat(X, k1) with np.tile(arange(k1), n).
+
+The score is evaluated as x . v_m + b with v_m = P^T (w * e_m): the same function and parameters,
+with d multiply-adds per pair instead of 32 d (the projection P x of every pair dominated training),
+as one GEMM of the batch's images against the k1 directions.
+Autograd gives the same gradients up to float32 summation order, so trained weights differ from the
+P x form only by rounding (REFERENCE.md §9b settings unchanged; regret change measured in
+benchmarks/bench_evaluate.py --protocol).
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import torch
 from torch import nn
 
 from scout.routing.base import Router, TrainingData
-from scout.routing.routers.networks import load_module_arrays, module_arrays, net_seed, seeded_torch
+from scout.routing.routers.networks import FUSED, load_module_arrays, module_arrays, net_seed, seeded_torch
 
 
 class BilinearScorer(nn.Module):
@@ -27,13 +34,16 @@ class BilinearScorer(nn.Module):
         self.model_embeddings = nn.Embedding(n_models, embed_dim)
         self.linear = nn.Linear(embed_dim, 1)
 
+    def directions(self) -> torch.Tensor:
+        """k1 x d: v_m = P^T (w * e_m), so that s(x, m) = x . v_m + b."""
+        return (self.model_embeddings.weight * self.linear.weight) @ self.prompt_proj.weight
+
     def forward(self, x: torch.Tensor, model_ids: torch.Tensor) -> torch.Tensor:
-        return self.linear(self.prompt_proj(x) * self.model_embeddings(model_ids)).squeeze(-1)
+        return self.all_models(x).gather(1, model_ids.unsqueeze(1)).squeeze(1)
 
     def all_models(self, x: torch.Tensor) -> torch.Tensor:
-        """n x k1 scores of every model for each image."""
-        interaction = self.prompt_proj(x).unsqueeze(1) * self.model_embeddings.weight.unsqueeze(0)
-        return self.linear(interaction).squeeze(-1)
+        """n x k1 scores of every model for each image (one small GEMM)."""
+        return x @ self.directions().T + self.linear.bias
 
 
 class MatrixFactorizationRouter(Router):
@@ -54,14 +64,14 @@ class MatrixFactorizationRouter(Router):
         with seeded_torch(seed):
             self._net = BilinearScorer(data.X.shape[1], m, int(self.params["embed_dim"]))
             optimizer = torch.optim.AdamW(self._net.parameters(), lr=float(self.params["lr"]),
-                                          weight_decay=float(self.params["weight_decay"]))
+                                          weight_decay=float(self.params["weight_decay"]), **FUSED)
             generator = torch.Generator().manual_seed(seed)
             self._net.train()
             for _ in range(int(self.params["epochs"])):
                 order = torch.randperm(n * m, generator=generator)
                 for start in range(0, n * m, batch):
                     pairs = order[start:start + batch]
-                    loss = nn.functional.mse_loss(self._net(X[pairs // m], pairs % m), targets[pairs])
+                    loss = nn.functional.mse_loss(self._net(X.index_select(0, pairs // m), pairs % m), targets[pairs])
                     optimizer.zero_grad()
                     loss.backward()
                     optimizer.step()
