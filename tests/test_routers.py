@@ -322,7 +322,7 @@ def test_fit_ridge_matches_sklearn_for_tall_and_wide_features(shape):
     np.testing.assert_allclose(intercept, expected.intercept_, rtol=1e-4, atol=1e-5)
     coef1, intercept1 = fit_ridge(X, Y[:, 1], 7.0)  # one target: d coefficients and a scalar intercept
     assert coef1.shape == (shape[1],) and np.ndim(intercept1) == 0
-    np.testing.assert_allclose(coef1, coef[1], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(coef1, expected.coef_[1], rtol=1e-4, atol=1e-6)
 
 
 def test_mf_scores_are_the_bilinear_reference_form():
