@@ -25,7 +25,9 @@ FREE_SPACE_WEIGHT = 2.0
 SILHOUETTE_SAMPLES = 12  # surface grid whose projection must stay inside the mask
 SILHOUETTE_WEIGHT = 1.0
 MAX_EVALUATIONS = 100
-EXPONENT_BOUNDS = (0.1, 1.9)  # below 2 every superquadric is convex, so its mesh is a convex hull
+# below 2 every superquadric is convex, so its mesh is a convex hull; at 0.1 a box's vertical edges are
+# cut by 3% of its size (registered CD-L1 20 vs 13 on a built-in cereal box), at 0.03 by 0.1%
+EXPONENT_BOUNDS = (0.03, 1.9)
 MESH_SAMPLES = 40
 
 
@@ -64,7 +66,7 @@ def surface_points(params: np.ndarray, samples: int) -> np.ndarray:
 
 def superquadric_mesh(params: np.ndarray) -> trimesh.Trimesh:
     """Closed mesh of an upright superquadric: the convex hull of its parametric surface."""
-    # flat faces (exponents near 0.1) give many nearly coincident samples that make qhull return
+    # flat faces (exponents near the lower bound) give many nearly coincident samples that make qhull return
     # non-manifold edges; merging them at a micrometre keeps the hull watertight
     points = np.unique(np.round(surface_points(params, MESH_SAMPLES), 6), axis=0)
     return trimesh.convex.convex_hull(points)
@@ -96,7 +98,7 @@ class _Objective:
 
 class SuperquadricModel(ViewpointModel):
     spec = ModelSpec(
-        name="superquadric", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="superquadric", version="2", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("rgb", "depth", "mask", "K", "cam_to_world"),
         declared_costs={"latency_s": 0.1, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
