@@ -5,7 +5,8 @@ whose projection stays inside the (hole-filled) mask: the visual hull restricted
 revolution. The axis is the farthest candidate whose solid's outline still reaches the silhouette's
 boundary (nearer axes explain it too, with thinner solids; farther ones cannot). One view cannot tell
 a flat top from a cone whose slope matches the rays over the silhouette's top, so the profile is cut
-where it starts to follow that slope (flat-top prior). Needs no depth. Strong on cans, bottles, bowls
+where it starts to follow that slope (flat-top prior); seen from above, where the silhouette shows no
+side at all, the height is a prior share of the width. Needs no depth. Strong on cans, bottles, bowls
 and balls seen from the side; weak from the top, on bowls from above, and on boxes and tools.
 """
 
@@ -28,6 +29,7 @@ BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candi
 SECTIONS = 48  # facets around the output solid
 PLATEAU_TOLERANCE = 0.003  # boundary miss (share of the radius bound) still counted as explained
 T_BISECTIONS = 5  # refinement steps of the axis distance
+UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
 class _Silhouette:
@@ -115,17 +117,24 @@ class _Silhouette:
 
 
 def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> int:
-    """Index of the top slice: where r(z) + slope*z first reaches its plateau (the ambiguous cone starts)."""
+    """Index of the top slice: where r(z) + slope*z first reaches its plateau (the ambiguous cone starts).
+
+    A plateau from the base means the silhouette shows no side (a view from above), so any height fits
+    it; the top then comes from the UNSEEN_ASPECT prior instead of collapsing to a disc.
+    """
     occupied = np.nonzero(profile > 0)[0]
-    top = int(occupied[-1])
-    reach = profile[: top + 1] + slope * heights[: top + 1]
+    last = int(occupied[-1])
+    reach = profile[: last + 1] + slope * heights[: last + 1]
     tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
-    return max(1, int(np.nonzero(reach >= reach.max() - tolerance)[0][0]))
+    top = int(np.nonzero(reach >= reach.max() - tolerance)[0][0])
+    if top <= 1:
+        top = min(last, int(np.searchsorted(heights, 2.0 * UNSEEN_ASPECT * profile.max())))
+    return max(1, top)
 
 
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
-        name="lathe", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="lathe", version="2", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("rgb", "mask", "K", "cam_to_world"),
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
