@@ -40,11 +40,12 @@ def stop(proc: subprocess.Popen) -> None:
 class DaskProcessCluster:
     """A `dask scheduler` and `dask worker` processes on loopback, each in its own process group."""
 
-    def __init__(self, log_dir: Path):
+    def __init__(self, log_dir: Path, workers: int = 2):
         self.port = free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.log_dir = log_dir
         self.env = {**os.environ, **OFFLINE_ENV}  # PREFECT_API_URL of the test session's server included
+        self.env["LP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))  # as local_cluster_kwargs
         self.scheduler: subprocess.Popen | None = None
         self.workers: list[subprocess.Popen] = []
 
@@ -86,7 +87,7 @@ class DaskProcessCluster:
 
 @contextmanager
 def dask_processes(log_dir: Path, workers: int = 2) -> Iterator[DaskProcessCluster]:
-    cluster = DaskProcessCluster(log_dir)
+    cluster = DaskProcessCluster(log_dir, workers)
     try:
         cluster.start_scheduler()
         for _ in range(workers):

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-from flows.runtime import configure_environment, dask_task_runner, prefect_api
+from flows.runtime import configure_environment, dask_task_runner, local_cluster_kwargs, prefect_api
 
 
 STAGES = ("catalog", "generate", "reconstruct", "score", "features", "train", "evaluate", "report")
@@ -40,8 +40,7 @@ def shared_cluster(address: str | None, workers: int) -> Iterator[str]:
         yield address
         return
     from distributed import LocalCluster
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      host="127.0.0.1") as cluster:
+    with LocalCluster(**local_cluster_kwargs(workers)) as cluster:
         yield cluster.scheduler_address
 
 

@@ -59,13 +59,21 @@ def prefect_api(data_dir: Path) -> Iterator[str]:
         server.stop()
 
 
-def dask_task_runner(address: str | None = None, workers: int = 2, threads_per_worker: int = 1):
+def local_cluster_kwargs(workers: int) -> dict:
+    """LocalCluster settings: one-thread worker processes on loopback, each with its share of the cores.
+
+    Dask already sets OMP/MKL/OpenBLAS threads to 1 in its workers; Mesa's llvmpipe renderer would still start
+    a thread per core in every worker (oversubscribing the machine), so LP_NUM_THREADS gets the share too.
+    """
+    share = max(1, (os.cpu_count() or 1) // max(1, workers))
+    return {"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None,
+            "host": "127.0.0.1", "env": {"LP_NUM_THREADS": str(share)}}
+
+
+def dask_task_runner(address: str | None = None, workers: int = 2):
     """A DaskTaskRunner on ``address`` (an existing scheduler) or on a LocalCluster of worker processes."""
     from prefect_dask import DaskTaskRunner
 
     if address:
         return DaskTaskRunner(address=address)
-    return DaskTaskRunner(cluster_kwargs={
-        "n_workers": workers, "threads_per_worker": threads_per_worker, "processes": True,
-        "dashboard_address": None, "host": "127.0.0.1",
-    })
+    return DaskTaskRunner(cluster_kwargs=local_cluster_kwargs(workers))
