@@ -5,14 +5,18 @@ The naive side is what the reference does (every cost vector of itertools.produc
 with numpy broadcasting over chunks of cost vectors. Run:
     .venv/bin/python benchmarks/bench_evaluate.py [--grid-fraction F] [--sweep-fraction G] [--protocol]
 A fraction < 1 times that leading part of the grid's cost vectors (or of the λs) naively and
-extrapolates linearly (stated in the output). --protocol also times whole seeds with the real routers
-on a synthetic GSO-sized dataset (15,450 × 4,352) and extrapolates to 150 seeds.
+extrapolates linearly (stated in the output). --protocol also runs whole seeds of every router through
+evaluate_seed on a synthetic GSO-sized dataset (15,450 × 4,352) in worker processes (--processes, one
+per core) and extrapolates the wall time to 150 seeds:
+    .venv/bin/python benchmarks/bench_evaluate.py --protocol --protocol-seeds 4 --processes 2
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import math
+import os
 import time
 
 import numpy as np
@@ -129,33 +133,63 @@ def _partial_grid(grid: CostGrid, fraction: float) -> CostGrid:
     return CostGrid(grid.name, grid.columns, head)
 
 
-def bench_protocol(seeds: int = 2) -> None:
-    """Whole seeds with the real routers on a synthetic GSO-sized dataset; extrapolated to 150 seeds."""
+# the routers of flows/evaluate.py in its order (zooter after scout-nodc, lr after scout: they reuse their work)
+PROTOCOL_ROUTERS = ("scout", "scout-nodc", "zooter", "routerdc", "mlp", "mf", "knn", "lr", "mean", "oracle")
+_protocol_data = None  # set before the worker processes fork
+
+
+def _one_thread() -> None:
+    """Worker set-up: torch and the BLAS libraries on one thread each, as the Dask workers run (one per core)."""
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    torch.set_num_threads(1)
+    threadpool_limits(1)
+
+
+def _protocol_seed(seed: int) -> dict[str, tuple[float, float]]:
+    """(CPU seconds, C0 regret) of each router's whole evaluate_seed (split, fit, predict, regret, deferral)."""
     from scout.routing.evaluate import evaluate_seed
     from scout.routing.registry import make_router
 
-    rng = np.random.default_rng(0)
-    n_obj = 1030
-    objects = np.repeat([f"gso_{i:04d}" for i in range(n_obj)], 15)
-    categories = np.repeat([f"cat{i % 40}" for i in range(n_obj)], 15)
-    X = rng.normal(size=(len(objects), 4352)).astype(np.float32)
-    S = np.abs(0.08 + X[:, :64] @ rng.normal(0, 0.002, size=(64, 4)) + rng.normal(0, 0.03, size=(len(objects), 4)))
-    routers = ["mean", "lr", "knn", "mlp", "mf", "scout", "scout-nodc", "zooter", "routerdc", "oracle"]
-    total = 0.0
-    print(f"protocol: {len(objects)} × {X.shape[1]} synthetic, {seeds} seed(s) per router, 150 seeds extrapolated")
-    for name in routers:
-        fit = ev = 0.0
-        for seed in range(50, 50 + seeds):
-            res = evaluate_seed(X, S, objects, categories, ["viewpoint_dependent"] * 4, False,
-                                lambda nm: make_router(nm, metric="dcd", profile="gso"), name, seed,
-                                scanner="perfect")
-            fit += res.fit_seconds
-            ev += res.eval_seconds
-        per_seed = (fit + ev) / seeds
-        total += per_seed * 150
-        print(f"  {name:10s} fit+predict {fit / seeds:7.2f} s, evaluation {ev / seeds:5.2f} s per seed "
-              f"→ 150 seeds {per_seed * 150 / 60:6.1f} min")
-    print(f"  all routers, 150 seeds: {total / 3600:.2f} h on this machine (one process)")
+    data = _protocol_data
+    cpu = {}
+    for name in PROTOCOL_ROUTERS:
+        start = time.process_time()
+        result = evaluate_seed(data.X, data.S, data.objects, data.categories, data.kinds, False,
+                               lambda nm: make_router(nm, metric="dcd", profile="gso"), name, seed, scanner="perfect")
+        cpu[name] = (time.process_time() - start, result.subspaces["c0"].regret)
+    return cpu
+
+
+def bench_protocol(seeds: int, processes: int) -> None:
+    """The whole protocol (every router, seed, subspace and family) on a synthetic GSO-sized dataset
+    (15,450 × 4,352, 4 models + perfect scanner): `seeds` seeds over `processes` worker processes, one seed
+    per task as tasks/evaluate.py runs them; per-router CPU s per seed (medians) and the wall time,
+    extrapolated to 150 seeds."""
+    import multiprocessing
+
+    from scout.routing.synthetic import synthetic_scores
+
+    global _protocol_data
+    _protocol_data = synthetic_scores(n_objects=1030, views=15, n_categories=20, d=4352, n_invariant=0, seed=0)
+    n, d = _protocol_data.X.shape
+    print(f"\nprotocol: {n:,} × {d:,} synthetic (scout.routing.synthetic), routers {', '.join(PROTOCOL_ROUTERS)}; "
+          f"{seeds} seed(s) on {processes} process(es); load average {os.getloadavg()[0]:.2f} at start")
+    start = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(processes, initializer=_one_thread) as pool:
+        per_seed = pool.map(_protocol_seed, range(50, 50 + seeds), chunksize=1)
+    wall = time.perf_counter() - start
+    for name in PROTOCOL_ROUTERS:
+        print(f"  {name:10s} {np.median([c[name][0] for c in per_seed]):7.2f} CPU s per seed (median), "
+              f"C0 regret {np.median([c[name][1] for c in per_seed]):.6f} (median)")
+    total = float(np.median([sum(v[0] for v in c.values()) for c in per_seed]))
+    rounds = math.ceil(seeds / processes)
+    print(f"  all routers {total:7.2f} CPU s per seed (median); wall {wall:.0f} s for {seeds} seeds "
+          f"({rounds} round(s) of {processes}); load average {os.getloadavg()[0]:.2f} at end")
+    print(f"  150 seeds on {processes} process(es), extrapolated from the wall time per round: "
+          f"{wall / rounds * math.ceil(150 / processes) / 60:.0f} min; from the median CPU s per seed: "
+          f"{total * 150 / processes / 60:.0f} min")
 
 
 if __name__ == "__main__":
@@ -163,8 +197,9 @@ if __name__ == "__main__":
     parser.add_argument("--grid-fraction", type=float, default=0.1)
     parser.add_argument("--sweep-fraction", type=float, default=1.0)
     parser.add_argument("--protocol", action="store_true")
-    parser.add_argument("--protocol-seeds", type=int, default=2)
+    parser.add_argument("--protocol-seeds", type=int, default=4)
+    parser.add_argument("--processes", type=int, default=2, help="worker processes for --protocol (one per core)")
     args = parser.parse_args()
     bench_one_seed(args.grid_fraction, args.sweep_fraction)
     if args.protocol:
-        bench_protocol(args.protocol_seeds)
+        bench_protocol(args.protocol_seeds, args.processes)
