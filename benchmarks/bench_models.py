@@ -6,9 +6,11 @@
 2. Complementarity: on the built-in set (default; or ten diverse YCB scans, --set ycb) x the gso15
    (35-85 degrees elevation) and ycb13 (5-90 degrees) protocols, the share of views on which each model
    has the lowest symmetric Chamfer-L1 to the ground truth after centring both meshes (a simple proxy
-   for the registered scores the pipeline computes; the demo's warehouse has the registered ones).
+   for the registered scores the pipeline computes), and with --registered also the pipeline's own
+   score: the cd_l1 metric after registering the unit-sphere-normalized pair (~1.3 s more per model
+   and view).
 
-Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick]
+Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick] [--registered]
 """
 
 from __future__ import annotations
@@ -19,17 +21,22 @@ import sys
 import tempfile
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
 from scout.catalog.mesh_io import load_object_mesh, path_to_uri
+from scout.errors import ScoutError
 from scout.metrics.chamfer import symmetric_chamfer_l1
+from scout.metrics.contract import ScoringPair
+from scout.metrics.registry import get_metric
 from scout.metrics.sampling import sample_surface
 from scout.reconstruct.contract import ViewInput
 from scout.reconstruct.registry import get_model
 from scout.reconstruct.runner import IsolatedModelWorker, call_model
+from scout.register import RegistrationConfig, apply_registration, register_meshes
 from scout.render.backend import ObjectRenderer
 from scout.render.camera import ViewSpec, protocol_views
 
@@ -86,43 +93,73 @@ def centred(points: np.ndarray) -> np.ndarray:
     return points - points.mean(axis=0)
 
 
+Scorer = Callable[[trimesh.Trimesh], float]
+
+
+def centred_scorer(truth: trimesh.Trimesh) -> Scorer:
+    """The proxy: symmetric CD-L1 (metres) between the surfaces' samples after centring both."""
+    samples = centred(sample_surface(truth, SAMPLES, seed=0))
+    return lambda recon: symmetric_chamfer_l1(centred(sample_surface(recon, SAMPLES, seed=0)), samples)
+
+
+def registered_scorer(truth: trimesh.Trimesh) -> Scorer:
+    """The pipeline's score (tasks/score.py): register the pair, then cd_l1 on the unit-sphere-normalized pair;
+    a mesh that cannot be registered or scored gets the metric's worst value, as there."""
+    metric, config = get_metric("cd_l1"), RegistrationConfig()
+
+    def score(recon: trimesh.Trimesh) -> float:
+        try:
+            registration = register_meshes(recon, truth, config, seed=0)
+            return metric.score(ScoringPair(*apply_registration(recon, truth, registration), seed=0))
+        except (ScoutError, ValueError):
+            return metric.worst_value
+    return score
+
+
 def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
     from scout.catalog.builtin import generate_builtin
 
     return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
 
 
-def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str) -> None:
+def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool) -> None:
     angles = protocol_views(protocol)
-    wins: Counter[str] = Counter()
-    errors: dict[str, list[float]] = {m: [] for m in MODELS}
+    scorers = {"centred": centred_scorer, **({"registered": registered_scorer} if registered else {})}
+    wins: dict[str, Counter[str]] = {s: Counter() for s in scorers}
+    errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
     models = {m: get_model(m) for m in MODELS}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
-    print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(angles)} views) at {size}x{size} ==")
+    print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(angles)} views) at {size}x{size}, "
+          f"CD-L1 {' and '.join(scorers)} ==")
     for name, mesh in meshes.items():
-        truth = centred(sample_surface(mesh, SAMPLES, seed=0))
-        row = Counter()
+        score_with = {s: make(mesh) for s, make in scorers.items()}
+        rows: dict[str, Counter[str]] = {s: Counter() for s in scorers}
         for view in views_of(mesh, angles, size):
-            scores = {}
+            scores: dict[str, dict[str, float]] = {s: {} for s in scorers}
             for model_name, model in models.items():
                 start = time.process_time()
                 try:
                     recon = call_model(model, view, seed=0)
-                    scores[model_name] = symmetric_chamfer_l1(centred(sample_surface(recon, SAMPLES, seed=0)), truth)
                 except Exception as exc:  # a failed model simply does not win this view
                     print(f"   {model_name} failed on {name}: {exc}")
-                    scores[model_name] = float("inf")
+                    recon = None
                 cpu[model_name].append(time.process_time() - start)
-                errors[model_name].append(scores[model_name])
-            best = min(scores, key=scores.get)
-            wins[best] += 1
-            row[best] += 1
-        print(f"{name:24s} best: " + ", ".join(f"{m} {row[m]}" for m in MODELS), flush=True)
-    total = sum(wins.values())
-    print(f"\n{'model':16s} {'best on':>8s} {'share':>6s} {'median CD-L1 mm':>16s} {'median cpu s':>13s}")
-    for m in MODELS:
-        print(f"{m:16s} {wins[m]:8d} {wins[m] / total:6.1%} {1000 * np.median(errors[m]):16.2f} "
-              f"{np.median(cpu[m]):13.3f}")
+                for s, score in score_with.items():
+                    scores[s][model_name] = float("inf") if recon is None else score(recon)
+                    errors[s][model_name].append(scores[s][model_name])
+            for s in scorers:
+                best = min(scores[s], key=scores[s].get)
+                wins[s][best] += 1
+                rows[s][best] += 1
+        print(f"{name:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
+                                               for s in scorers), flush=True)
+    for s in scorers:
+        total = sum(wins[s].values())
+        unit = "unit sphere x1000" if s == "registered" else "mm"
+        print(f"\n{s}: {'model':16s} {'best on':>8s} {'share':>6s} {'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
+        for m in MODELS:
+            print(f"{'':{len(s) + 2}s}{m:16s} {wins[s][m]:8d} {wins[s][m] / total:6.1%} "
+                  f"{1000 * np.median(errors[s][m]):24.2f} {np.median(cpu[m]):13.3f}")
 
 
 def main(argv: list[str]) -> None:
@@ -134,6 +171,8 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
     parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"), help="meshes of the complementarity check")
     parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
+    parser.add_argument("--registered", action="store_true",
+                        help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
     args = parser.parse_args(argv)
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
@@ -143,7 +182,7 @@ def main(argv: list[str]) -> None:
         else:
             meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
         for protocol in args.protocols.split(","):
-            bench_complementarity(meshes, args.size, protocol)
+            bench_complementarity(meshes, args.size, protocol, args.registered)
 
 
 if __name__ == "__main__":
