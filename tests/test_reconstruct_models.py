@@ -112,6 +112,13 @@ def test_lathe_needs_no_depth(shapes):
     assert mesh.is_watertight and abs(mesh.bounds[0, 2]) < 1e-9  # stands on the support plane
 
 
+def test_lathe_from_above_keeps_a_height(shapes):
+    # seen from above the silhouette shows no side; the height prior keeps the can a solid, not a disc
+    mesh = call_model(get_model("lathe"), render(shapes["can"], 85.0, 30.0), seed=0)
+    height, width = mesh.extents[2], mesh.extents[:2].max()
+    assert 0.5 * width < height < 2.0 * width
+
+
 def test_backprojection_and_visibility_agree_with_the_render(shapes):
     view = render(shapes["box"], 45.0, 30.0)
     points = backproject(view, max_points=500, seed=0)
