@@ -8,6 +8,22 @@ import trimesh
 
 from scout.errors import InvalidInputError
 
+def _ball_in_span(points: np.ndarray, seed: int) -> tuple[np.ndarray, float]:
+    """(centre, squared radius) of a small set's miniball, solved in the set's affine span.
+
+    miniball's circumsphere solve is singular for affinely dependent support sets (coplanar or colinear
+    points: a core set taken from a surface of revolution is often coplanar). The minimal ball of a set
+    has its centre in the set's span, so solving there is exact.
+    """
+    mean = points.mean(axis=0)
+    _, singular, basis = np.linalg.svd(points - mean, full_matrices=False)
+    rank = int(np.count_nonzero(singular > 1e-12 * max(singular[0], 1e-300)))
+    if rank == 0:
+        return points[0].copy(), 0.0
+    center, r2 = miniball.get_bounding_ball((points - mean) @ basis[:rank].T, rng=np.random.default_rng(seed))
+    return mean + np.asarray(center, float) @ basis[:rank], float(r2)
+
+
 def _core_set_ball(points: np.ndarray, seed: int, max_rounds: int = 100) -> tuple[np.ndarray, float]:
     """Exact miniball of ``points`` computed on a small core set that grows by the worst violators.
 
@@ -17,30 +33,21 @@ def _core_set_ball(points: np.ndarray, seed: int, max_rounds: int = 100) -> tupl
     """
     core = np.unique([points[:, 0].argmin(), points[:, 0].argmax()])
     for _ in range(max_rounds):
-        center, r2 = miniball.get_bounding_ball(points[core], rng=np.random.default_rng(seed))
+        center, r2 = _ball_in_span(points[core], seed)
         d2 = np.sum(np.square(points - center), axis=1)
         outside = np.flatnonzero(d2 > r2 * (1.0 + 1e-10) + 1e-300)
         if outside.size == 0:
-            return np.asarray(center, float), float(np.sqrt(r2))
+            return center, float(np.sqrt(r2))
         core = np.union1d(core, [outside[np.argmax(d2[outside])]])
     raise InvalidInputError(f"miniball did not converge on {len(points)} points in {max_rounds} rounds")
 
 
 def bounding_ball(points: np.ndarray, seed: int = 0) -> tuple[np.ndarray, float]:
-    """Centre and radius of the minimum enclosing ball of 3D ``points`` (exact; flat sets solved in their span)."""
+    """Centre and radius of the minimum enclosing ball of 3D ``points`` (exact, also for flat sets)."""
     points = np.asarray(points, dtype=np.float64)  # duplicates are harmless: a core set holds indices
     if len(points) == 0 or not np.all(np.isfinite(points)):
         raise InvalidInputError(f"cannot bound {len(points)} points (empty or non-finite)")
-    mean = points.mean(axis=0)
-    _, singular, basis = np.linalg.svd(points - mean, full_matrices=False)
-    rank = int(np.count_nonzero(singular > 1e-12 * max(singular[0], 1e-300)))
-    if rank == 0:
-        return points[0].copy(), 0.0
-    if rank == 3:
-        return _core_set_ball(points, seed)
-    # miniball's circumsphere solve is singular for coplanar/colinear support sets: solve in the span.
-    center, radius = _core_set_ball((points - mean) @ basis[:rank].T, seed)
-    return mean + center @ basis[:rank], radius
+    return _core_set_ball(points, seed)
 
 
 def normalize_unit_sphere(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, np.ndarray, float]:
