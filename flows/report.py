@@ -22,7 +22,9 @@ from flows.report_figures import (
     SheetCell, SheetRow, read_camera_json, registration_placement, view_camera, write_contact_sheet,
     write_deferral_figure, write_policy_figure,
 )
+from scout.atomic import write_bytes_atomic
 from scout.errors import MissingResourceError
+from scout.ids import file_sha256, stable_hash
 from scout.routing.stats import MeanSE, elevation_band, mean_se, normalized_by_baseline, policy_frequencies
 from warehouse import Warehouse
 
@@ -611,18 +613,37 @@ def render_page(sections: Sequence[Section], subtitle: str) -> str:
             f"</header><nav>{nav}</nav><main>{body}</main></body></html>\n")
 
 
+def warehouse_state(db: Reader, run_id: str | None) -> str:
+    """A digest of everything the page depends on: every table's row count and order-free row hash, the
+    requested run, and the report code itself. Equal digests mean an identical page (exact shortcut)."""
+    tables = [t for (t,) in db.rows("SELECT table_name FROM information_schema.tables WHERE table_type = 'BASE TABLE'"
+                                    " AND table_schema = 'main' ORDER BY 1")]
+    parts = [(t, *db.rows(f'SELECT count(*), bit_xor(hash(t)) FROM "{t}" t')[0]) for t in tables]
+    code = [file_sha256(str(Path(__file__).with_name(name))) for name in ("report.py", "report_figures.py")]
+    return stable_hash(parts, run_id, code)
+
+
 def build_report(data_dir: Path, out_dir: Path | None = None, run_id: str | None = None) -> Path:
-    """Write ``index.html`` and its figures (default ``<data_dir>/report/``) and return the page's path."""
+    """Write ``index.html`` and its figures (default ``<data_dir>/report/``) and return the page's path.
+
+    A page already built from the same warehouse state (``.state`` beside it) is kept as it is: rendering
+    the contact sheets is most of a report's time and the result would be the same.
+    """
     wh = Warehouse(data_dir, read_only=True)
     out = Path(out_dir) if out_dir is not None else wh.data_dir / "report"
+    page, stamp = out / "index.html", out / ".state"
     figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
     with wh.connect(read_only=True) as con:
         db = Reader(con, wh.path)
+        state = warehouse_state(db, run_id)
+        if page.is_file() and stamp.is_file() and stamp.read_text() == state:
+            return page
+        figures.mkdir(parents=True, exist_ok=True)
         runs = evaluation_runs(db, run_id)
         sections = [dataset_section(db, figures), models_section(db, figures), regret_section(db, runs),
                     deferral_section(db, runs, figures), policy_section(db, runs, figures)]
         version = db.rows("SELECT max(version) FROM schema_migrations")[0][0]
-    page = out / "index.html"
-    page.write_text(render_page(sections, f"warehouse {wh.path} · schema version {version}"), encoding="utf-8")
+    stamp.unlink(missing_ok=True)  # a crash while writing must not leave an old stamp beside a new page
+    write_bytes_atomic(page, render_page(sections, f"warehouse {wh.path} · schema version {version}").encode())
+    write_bytes_atomic(stamp, state.encode())
     return page

@@ -373,3 +373,17 @@ def test_report_for_a_named_older_run(built, tmp_path):
                         " AND router = 'scout' AND subspace = 'c0'", [OLDER])[0]
     assert _cells(dom, "table-regret-0")["scout"][0] == f"{value:.4f} ± {se:.4f}"
     assert OLDER in page.read_text() and LATEST not in page.read_text()
+
+
+def test_report_is_rebuilt_only_when_the_warehouse_changes(built, tmp_path):
+    import shutil
+
+    wh, _ = built
+    data = tmp_path / "copy"
+    shutil.copytree(wh.data_dir, data)
+    page = build_report(data)  # the copied page's stamp names the same state: kept
+    first = page.stat().st_mtime_ns
+    assert build_report(data).stat().st_mtime_ns == first
+    Warehouse(data).insert("datasets", [{"dataset": "extra", "source": "folder", "root_uri": None, "params": {}}])
+    rebuilt = build_report(data)
+    assert rebuilt.stat().st_mtime_ns != first and (data / "report" / ".state").is_file()
