@@ -92,7 +92,9 @@ def run_pipeline(data_dir: Path, config: PipelineConfig, dask_address: str | Non
     if "report" in wanted:
         start = time.perf_counter()
         from flows.report import build_report
+        page = Path(data_dir) / "report" / "index.html"
+        before = page.stat().st_mtime_ns if page.is_file() else None
         path = build_report(data_dir)
-        record({"stage": "report", "computed": 1, "failed": 0, "path": str(path),
+        record({"stage": "report", "computed": int(path.stat().st_mtime_ns != before), "failed": 0, "path": str(path),
                 "seconds": round(time.perf_counter() - start, 2)})
     return summaries

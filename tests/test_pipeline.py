@@ -46,8 +46,8 @@ def test_rerun_computes_nothing(piped):
     assert again.returncode == 0, again.stderr[-3000:]
     lines = [line.split() for line in again.stdout.splitlines() if "computed" in line]
     computed = {parts[0]: int(parts[1]) for parts in lines}
-    assert {k: v for k, v in computed.items() if k != "report"} == {
-        "catalog": 0, "generate": 0, "reconstruct": 0, "score": 0, "features": 0, "train": 0, "evaluate": 0}
+    assert computed == {"catalog": 0, "generate": 0, "reconstruct": 0, "score": 0, "features": 0, "train": 0,
+                        "evaluate": 0, "report": 0}  # an unchanged warehouse keeps its report page
 
 
 def test_score_tasks_are_balanced_chunks_longest_first():
