@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import json
+from pathlib import Path
 
 from scout.catalog.mesh_io import uri_to_path
 from scout.catalog.record import ObjectRecord
@@ -54,7 +53,7 @@ def add_dataset(wh: Warehouse, source: str, path: Path | None = None, name: str 
         n = objects or 24
         if builtin_is_current(wh, dataset, n, seed):
             return {"dataset": dataset, "objects": n, "added": 0, "invalid": []}
-        kwargs.update(out_dir=wh.artifacts_dir / "meshes" / dataset, n_objects=objects or 24, seed=seed)
+        kwargs.update(out_dir=wh.artifacts_dir / "meshes" / dataset, n_objects=n, seed=seed)
     elif limit is not None:
         kwargs["limit"] = limit
     records: list[ObjectRecord] = load_source(source, path, **kwargs)

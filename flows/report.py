@@ -295,18 +295,20 @@ def _model_sheets(db: Reader, figures: Path) -> str:
     models = [m for (m,) in db.rows("SELECT model FROM current_models ORDER BY kind <> 'viewpoint_dependent', model")]
     if not views or not models:
         return note("no reconstructions yet — run scout reconstruct")
+    per_view = [(view_camera(K, c2w, width, height, read_camera_json(camera_uri), distance),
+                 SheetCell(f"{name} e{elevation:g}", image_uri=image_uri),
+                 SheetCell("ground truth", mesh_uri=mesh_uri, texture_uri=texture_uri, units=units or "m"),
+                 {m: rest for m, *rest in _sheet_recons(db, view_id, object_id)})
+                for (view_id, object_id, name, elevation, width, height, K, c2w, image_uri, camera_uri, distance,
+                     mesh_uri, texture_uri, units) in views]  # queried once, shared by every model's sheet
     parts = []
     for model in models:
         rows = []
-        for (view_id, object_id, name, elevation, width, height, K, c2w, image_uri, camera_uri, distance,
-             mesh_uri, texture_uri, units) in views:
-            camera = view_camera(K, c2w, width, height, read_camera_json(camera_uri), distance)
-            status, uri, _ = {m: rest for m, *rest in _sheet_recons(db, view_id, object_id)}.get(
-                model, ("missing", None, None))
-            rows.append(SheetRow(camera, (
-                SheetCell(f"{name} e{elevation:g}", image_uri=image_uri),
-                SheetCell(model if status == "ok" else status, mesh_uri=uri if status == "ok" else None),
-                SheetCell("ground truth", mesh_uri=mesh_uri, texture_uri=texture_uri, units=units or "m"))))
+        for camera, view_cell, truth_cell, recons in per_view:
+            status, uri, _ = recons.get(model, ("missing", None, None))
+            rows.append(SheetRow(camera, (view_cell, SheetCell(model if status == "ok" else status,
+                                                               mesh_uri=uri if status == "ok" else None),
+                                          truth_cell)))
         write_contact_sheet(rows, figures / f"model_{model}.png")
         parts.append(f'<figure class="model-sheet">{figure(f"figures/model_{model}.png", f"{model} contact sheet")}'
                      f"<figcaption>{esc(model)}</figcaption></figure>")

@@ -9,6 +9,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 from prefect import flow
 
 from flows.collect import drain
@@ -28,13 +29,8 @@ def balanced_tasks(plan: dict[str, list[dict]], chunk: int = CHUNK) -> list[tupl
     so the last tasks to finish are short ones and the workers end together (longest-processing-time order)."""
     tasks = []
     for oid, cells in plan.items():
-        parts = -(-len(cells) // chunk)
-        base, extra = divmod(len(cells), parts)
-        start = 0
-        for i in range(parts):
-            size = base + (i < extra)
-            tasks.append((oid, cells[start:start + size]))
-            start += size
+        parts = np.array_split(np.arange(len(cells)), -(-len(cells) // chunk))  # near-equal, larger first
+        tasks += [(oid, [cells[i] for i in part]) for part in parts]
     return sorted(tasks, key=lambda task: -len(task[1]))  # stable: ties keep the plan's order
 
 
