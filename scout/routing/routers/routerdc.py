@@ -4,8 +4,8 @@ Backbone MLP d->128->128->128 (ReLU, dropout 0.2) and one learned embedding per 
 model (init N(0, 0.78)); logits = cosine(backbone(x), embedding) / T with T = 0.1. Training targets
 are scores exp(u / 0.1). Loss = sample-LLM contrastive loss (top_k = 2 positives, last_k = 1
 negative) + 1.0 x cluster contrastive loss (KMeans(5, random_state = seed, n_init = 10) on the
-training features; one same-cluster positive and H = 3 other-cluster negatives per sample, cosine
-similarities without temperature). AdamW(1e-4, wd 1e-4), 1000 steps of batch 128.
+training features, sklearn's algorithm as kmeans.py runs it; one same-cluster positive and H = 3
+other-cluster negatives per sample, cosine similarities without temperature). AdamW(1e-4, wd 1e-4), 1000 steps of batch 128.
 
 Quirks of the reference kept on purpose: a positive whose score is <= 0 is masked; a negative
 whose score is > 0.5 is excluded (-inf), which with exp(-DCD / 0.1) drops negatives with DCD < 0.069;
@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from scout.routing.base import VIEW_INVARIANT, Router, TrainingData, UnsupportedCostError
+from scout.routing.routers.kmeans import kmeans_labels
 from scout.routing.routers.networks import FUSED, load_module_arrays, mlp, module_arrays, net_seed, seeded_torch
 
 
@@ -107,15 +108,12 @@ class RouterDCRouter(Router):
                                   float(p["embedding_std"]))
 
     def _fit_learned(self, data: TrainingData) -> None:
-        from sklearn.cluster import KMeans  # lazy: only training needs scikit-learn
-
         p = self.params
         self._dep = [j for j, kind in enumerate(data.kinds) if kind != VIEW_INVARIANT]
         self._k = len(data.kinds)
         seed = net_seed(p, data.seed)
         scores = torch.from_numpy(np.exp(data.U[:, self._dep] / float(p["score_temperature"])).astype(np.float32))
-        clusters = KMeans(n_clusters=int(p["n_clusters"]), random_state=data.seed, n_init=10).fit_predict(data.X)
-        clusters = torch.from_numpy(clusters.astype(np.int64))
+        clusters = torch.from_numpy(kmeans_labels(data.X, int(p["n_clusters"]), data.seed, n_init=10))
         X = torch.from_numpy(data.X)
         n, batch, steps = X.shape[0], int(p["batch_size"]), int(p["steps"])
         with seeded_torch(seed):
