@@ -7,8 +7,9 @@ with numpy broadcasting over chunks of cost vectors. Run:
 A fraction < 1 times that leading part of the grid's cost vectors (or of the λs) naively and
 extrapolates linearly (stated in the output). --protocol also runs whole seeds of every router through
 evaluate_seed on a synthetic GSO-sized dataset (15,450 × 4,352) in worker processes (--processes, one
-per core) and extrapolates the wall time to 150 seeds:
+per core, each on --threads threads) and extrapolates the wall time to 150 seeds:
     .venv/bin/python benchmarks/bench_evaluate.py --protocol --protocol-seeds 4 --processes 2
+    .venv/bin/python benchmarks/bench_evaluate.py --protocol --protocol-seeds 2 --processes 1 --threads 2
 """
 
 from __future__ import annotations
@@ -138,31 +139,31 @@ PROTOCOL_ROUTERS = ("scout", "scout-nodc", "zooter", "routerdc", "mlp", "mf", "k
 _protocol_data = None  # set before the worker processes fork
 
 
-def _one_thread() -> None:
-    """Worker set-up: torch and the BLAS libraries on one thread each, as the Dask workers run (one per core)."""
+def _set_threads(threads: int) -> None:
+    """Worker set-up: torch and the BLAS libraries on `threads` threads (1: as the Dask workers run, one per core)."""
     import torch
     from threadpoolctl import threadpool_limits
 
-    torch.set_num_threads(1)
-    threadpool_limits(1)
+    torch.set_num_threads(threads)
+    threadpool_limits(threads)
 
 
-def _protocol_seed(seed: int) -> dict[str, tuple[float, float]]:
-    """(CPU seconds, C0 regret) of each router's whole evaluate_seed (split, fit, predict, regret, deferral)."""
+def _protocol_seed(seed: int) -> dict[str, tuple[float, float, float]]:
+    """(wall s, CPU s, C0 regret) of each router's whole evaluate_seed (split, fit, predict, regret, deferral)."""
     from scout.routing.evaluate import evaluate_seed
     from scout.routing.registry import make_router
 
     data = _protocol_data
-    cpu = {}
+    out = {}
     for name in PROTOCOL_ROUTERS:
-        start = time.process_time()
+        wall, cpu = time.perf_counter(), time.process_time()
         result = evaluate_seed(data.X, data.S, data.objects, data.categories, data.kinds, False,
                                lambda nm: make_router(nm, metric="dcd", profile="gso"), name, seed, scanner="perfect")
-        cpu[name] = (time.process_time() - start, result.subspaces["c0"].regret)
-    return cpu
+        out[name] = (time.perf_counter() - wall, time.process_time() - cpu, result.subspaces["c0"].regret)
+    return out
 
 
-def bench_protocol(seeds: int, processes: int) -> None:
+def bench_protocol(seeds: int, processes: int, threads: int = 1) -> None:
     """The whole protocol (every router, seed, subspace and family) on a synthetic GSO-sized dataset
     (15,450 × 4,352, 4 models + perfect scanner): `seeds` seeds over `processes` worker processes, one seed
     per task as tasks/evaluate.py runs them; per-router CPU s per seed (medians) and the wall time,
@@ -175,21 +176,23 @@ def bench_protocol(seeds: int, processes: int) -> None:
     _protocol_data = synthetic_scores(n_objects=1030, views=15, n_categories=20, d=4352, n_invariant=0, seed=0)
     n, d = _protocol_data.X.shape
     print(f"\nprotocol: {n:,} × {d:,} synthetic (scout.routing.synthetic), routers {', '.join(PROTOCOL_ROUTERS)}; "
-          f"{seeds} seed(s) on {processes} process(es); load average {os.getloadavg()[0]:.2f} at start")
+          f"{seeds} seed(s) on {processes} process(es) × {threads} thread(s); load average {os.getloadavg()[0]:.2f} at start")
     start = time.perf_counter()
-    with multiprocessing.get_context("fork").Pool(processes, initializer=_one_thread) as pool:
+    with multiprocessing.get_context("fork").Pool(processes, initializer=_set_threads, initargs=(threads,)) as pool:
         per_seed = pool.map(_protocol_seed, range(50, 50 + seeds), chunksize=1)
     wall = time.perf_counter() - start
     for name in PROTOCOL_ROUTERS:
-        print(f"  {name:10s} {np.median([c[name][0] for c in per_seed]):7.2f} CPU s per seed (median), "
-              f"C0 regret {np.median([c[name][1] for c in per_seed]):.6f} (median)")
-    total = float(np.median([sum(v[0] for v in c.values()) for c in per_seed]))
+        print(f"  {name:10s} {np.median([c[name][0] for c in per_seed]):7.2f} s per seed, "
+              f"{np.median([c[name][1] for c in per_seed]):7.2f} CPU s (medians), "
+              f"C0 regret {np.median([c[name][2] for c in per_seed]):.6f} (median)")
+    seed_wall = float(np.median([sum(v[0] for v in c.values()) for c in per_seed]))
+    seed_cpu = float(np.median([sum(v[1] for v in c.values()) for c in per_seed]))
     rounds = math.ceil(seeds / processes)
-    print(f"  all routers {total:7.2f} CPU s per seed (median); wall {wall:.0f} s for {seeds} seeds "
-          f"({rounds} round(s) of {processes}); load average {os.getloadavg()[0]:.2f} at end")
-    print(f"  150 seeds on {processes} process(es), extrapolated from the wall time per round: "
-          f"{wall / rounds * math.ceil(150 / processes) / 60:.0f} min; from the median CPU s per seed: "
-          f"{total * 150 / processes / 60:.0f} min")
+    print(f"  all routers {seed_wall:7.2f} s per seed, {seed_cpu:7.2f} CPU s (medians); wall {wall:.0f} s for "
+          f"{seeds} seeds ({rounds} round(s) of {processes}); load average {os.getloadavg()[0]:.2f} at end")
+    print(f"  150 seeds on {processes} process(es) × {threads} thread(s), extrapolated from the wall time per round: "
+          f"{wall / rounds * math.ceil(150 / processes) / 60:.0f} min; from the median seconds per seed: "
+          f"{seed_wall * 150 / processes / 60:.0f} min")
 
 
 if __name__ == "__main__":
@@ -199,7 +202,8 @@ if __name__ == "__main__":
     parser.add_argument("--protocol", action="store_true")
     parser.add_argument("--protocol-seeds", type=int, default=4)
     parser.add_argument("--processes", type=int, default=2, help="worker processes for --protocol (one per core)")
+    parser.add_argument("--threads", type=int, default=1, help="torch / BLAS threads per --protocol process")
     args = parser.parse_args()
     bench_one_seed(args.grid_fraction, args.sweep_fraction)
     if args.protocol:
-        bench_protocol(args.protocol_seeds, args.processes)
+        bench_protocol(args.protocol_seeds, args.processes, args.threads)
