@@ -301,7 +301,7 @@ def _model_sheets(db: Reader, figures: Path) -> str:
                  {m: rest for m, *rest in _sheet_recons(db, view_id, object_id)})
                 for (view_id, object_id, name, elevation, width, height, K, c2w, image_uri, camera_uri, distance,
                      mesh_uri, texture_uri, units) in views]  # queried once, shared by every model's sheet
-    parts = []
+    parts, tiles = [], {}  # the views and ground truths are drawn once for all the sheets
     for model in models:
         rows = []
         for camera, view_cell, truth_cell, recons in per_view:
@@ -309,7 +309,7 @@ def _model_sheets(db: Reader, figures: Path) -> str:
             rows.append(SheetRow(camera, (view_cell, SheetCell(model if status == "ok" else status,
                                                                mesh_uri=uri if status == "ok" else None),
                                           truth_cell)))
-        write_contact_sheet(rows, figures / f"model_{model}.png")
+        write_contact_sheet(rows, figures / f"model_{model}.png", cache=tiles)
         parts.append(f'<figure class="model-sheet">{figure(f"figures/model_{model}.png", f"{model} contact sheet")}'
                      f"<figcaption>{esc(model)}</figcaption></figure>")
     text = ("Per model: the view, the model's mesh as the model returned it (world frame) and the ground truth, "

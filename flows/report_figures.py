@@ -125,7 +125,21 @@ def _tile(cell: SheetCell, camera: Camera) -> tuple[np.ndarray | None, str]:
     return None, ""
 
 
-def write_contact_sheet(rows: list[SheetRow], path: Path, tile: int = SHEET_TILE) -> None:
+TileCache = dict  # (cell, camera key) -> (picture, why), shared by the sheets of one report build
+
+
+def _cached_tile(cell: SheetCell, camera: Camera, cache: TileCache | None) -> tuple[np.ndarray | None, str]:
+    """_tile, looked up in ``cache`` for cells without a placement (a ground truth repeats on every model's sheet)."""
+    if cache is None or cell.placement is not None:
+        return _tile(cell, camera)
+    key = (cell, camera.K.tobytes(), camera.cam_to_world.tobytes(), camera.width, camera.height, camera.near,
+           camera.far)
+    if key not in cache:
+        cache[key] = _tile(cell, camera)
+    return cache[key]
+
+
+def write_contact_sheet(rows: list[SheetRow], path: Path, tile: int = SHEET_TILE, cache: TileCache | None = None) -> None:
     """One PNG: a row per object (its view, then each model's mesh from that view's camera)."""
     columns = max(len(r.cells) for r in rows)
     images, labels = [], []
@@ -133,7 +147,7 @@ def write_contact_sheet(rows: list[SheetRow], path: Path, tile: int = SHEET_TILE
     for row in rows:
         camera = scaled_camera(row.camera, tile)
         for cell in row.cells:
-            picture, why = _tile(cell, camera)
+            picture, why = _cached_tile(cell, camera, cache)
             images.append(_blank(tile) if picture is None else picture)
             labels.append((cell.label + (f" ({why})" if why else ""))[:chars])
         for _ in range(columns - len(row.cells)):

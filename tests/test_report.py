@@ -387,3 +387,33 @@ def test_report_is_rebuilt_only_when_the_warehouse_changes(built, tmp_path):
     Warehouse(data).insert("datasets", [{"dataset": "extra", "source": "folder", "root_uri": None, "params": {}}])
     rebuilt = build_report(data)
     assert rebuilt.stat().st_mtime_ns != first and (data / "report" / ".state").is_file()
+
+
+def test_model_sheets_draw_a_shared_ground_truth_once(tmp_path, monkeypatch):
+    """Every model's sheet shows the same ground truth from the same camera: one cache, one rendering."""
+    import flows.report_figures as figures_module
+    from flows.report_figures import SheetCell, SheetRow, write_contact_sheet
+    from scout.render.camera import Camera
+
+    mesh_path = tmp_path / "box.ply"
+    trimesh.creation.box((0.1, 0.08, 0.06)).export(mesh_path)
+    K = np.array([[80.0, 0, 32], [0, 80.0, 32], [0, 0, 1]])
+    c2w = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenCV axes: looking down -z from above the box
+    c2w[:3, 3] = (0.0, 0.0, 0.5)
+    camera = Camera(K, c2w, 64, 64, 0.05, 2.0)
+    truth = SheetCell("ground truth", mesh_uri=path_to_uri(mesh_path))
+    drawn = []
+    real_tile = figures_module._tile
+
+    def counting_tile(cell, cam):
+        drawn.append(cell.label)
+        return real_tile(cell, cam)
+
+    monkeypatch.setattr(figures_module, "_tile", counting_tile)
+    cache: dict = {}
+    for model in ("a", "b", "c"):
+        write_contact_sheet([SheetRow(camera, (SheetCell(model, mesh_uri=path_to_uri(mesh_path)), truth))],
+                            tmp_path / f"model_{model}.png", tile=64, cache=cache)
+    assert drawn.count("ground truth") == 1 and len(drawn) == 4
+    sheets = [np.asarray(Image.open(tmp_path / f"model_{m}.png")) for m in ("a", "c")]
+    assert np.array_equal(sheets[0][:, 64:], sheets[1][:, 64:]) and sheets[0][:64, 64:].std() > 5
