@@ -119,6 +119,20 @@ def test_lathe_from_above_keeps_a_height(shapes):
     assert 0.5 * width < height < 2.0 * width
 
 
+def test_lathe_keeps_a_ball_round_from_above_the_horizon():
+    # regression (lathe 3): the farthest axis that explains the outline stood the ball's visible part on
+    # the plane (0.081 m wide x 0.053 m tall for this 0.064 m ball); the bottom contour now bounds the
+    # axis and the hidden underside is continued as an arc
+    from scout.catalog.builtin import builtin_object
+
+    ball = builtin_object(7, seed=0)
+    assert ball.kind == "tennis"
+    mesh = call_model(get_model("lathe"), render(ball.mesh, 35.0, 30.0), seed=0)
+    height, width = mesh.extents[2], mesh.extents[:2].max()
+    assert abs(height / width - 1.0) < 0.15
+    assert abs(mesh.bounds[0, 2]) < 1e-9 and mesh.is_watertight
+
+
 def test_backprojection_and_visibility_agree_with_the_render(shapes):
     view = render(shapes["box"], 45.0, 30.0)
     points = backproject(view, max_points=500, seed=0)

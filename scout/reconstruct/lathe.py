@@ -2,8 +2,12 @@
 
 For a candidate axis standing on the support plane, every horizontal slice gets the largest circle
 whose projection stays inside the (hole-filled) mask: the visual hull restricted to solids of
-revolution. The axis is the farthest candidate whose solid's outline still reaches the silhouette's
-boundary (nearer axes explain it too, with thinner solids; farther ones cannot). One view cannot tell
+revolution. The axis is the farthest candidate whose solid still reaches the silhouette's bottom
+contour (the lowest pixel of each column; nearer axes explain the outline too, with thinner solids,
+farther ones leave the bottom contour uncovered). A profile that flares out from that base to a bulge
+(ball, fruit, a bevelled can) has its underside hidden behind the grazing rays: it is continued as the
+bulge's arc and the solid is scaled about the camera centre (which keeps its image) until that
+underside stands on the plane. One view cannot tell
 a flat top from a cone whose slope matches the rays over the silhouette's top, so the profile is cut
 where it starts to follow that slope (flat-top prior); seen from above, where the silhouette shows no
 side at all, the height is a prior share of the width. Needs no depth. Strong on cans, bottles, bowls
@@ -24,11 +28,14 @@ from scout.reconstruct.partial_cloud import camera_center, horizontal_view_direc
 LEVELS = 48  # horizontal slices of the profile while searching the axis
 FINE_LEVELS = 128  # slices of the output profile
 ANGLES = 24  # points tested on each slice's circle
-BISECTIONS = 8  # radius resolution: max_radius / 2**8
+BISECTIONS = 8  # radius resolution: max_radius / 2**BISECTIONS
 BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candidate
 SECTIONS = 48  # facets around the output solid
-PLATEAU_TOLERANCE = 0.003  # boundary miss (share of the radius bound) still counted as explained
+BOTTOM_TOLERANCE_PX = 0.2  # mean bottom-contour miss (pixels at the contact's distance) still counted as explained
 T_BISECTIONS = 5  # refinement steps of the axis distance
+UNDERSIDE_MIN_RISE = 0.03  # base-to-bulge widening (share of the bulge radius) that says the underside is hidden
+UNDERSIDE_MIN_SLOPE = 0.1  # and its mean slope dr/dz (a straight wall with a wobble is no flare)
+UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the bulge radius)
 UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
@@ -46,6 +53,12 @@ class _Silhouette:
         bvs, bus = np.nonzero(self.mask & ~binary_erosion(self.mask))
         pick = np.random.default_rng(seed).choice(len(bus), min(BOUNDARY_RAYS, len(bus)), replace=False)
         self.rays = pixel_rays(view, bus[pick], bvs[pick])
+        # the bottom contour: the lowest mask pixel of every column (what the base, or the underside, explains)
+        cols = np.unique(us)
+        lowest = np.full(view.width, -1)
+        np.maximum.at(lowest, us, vs)
+        lowest = lowest[cols]
+        self.bottom_rays = pixel_rays(view, cols, lowest)
         self.eye = camera_center(view)
         self.world_to_cam = np.linalg.inv(view.cam_to_world)
 
@@ -99,26 +112,30 @@ class _Silhouette:
             high = np.where(fits, high, mid)
         return np.where(axis_inside, low, 0.0)
 
-    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray) -> np.ndarray:
+    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray, rays: np.ndarray | None = None) -> np.ndarray:
         """Per candidate, how far (metres, mean) the silhouette's boundary rays pass outside its solid.
 
         The solid's silhouette should reach the mask boundary everywhere, so the boundary rays should
         graze it; interior rays say nothing, since every candidate covers the mask's middle.
         """
-        dz = self.rays[:, 2]
+        rays = self.rays if rays is None else rays
+        dz = rays[:, 2]
         safe = np.where(np.abs(dz) < 1e-9, 1e-9, dz)
         t = (heights[None, :] - self.eye[2]) / safe[:, None]  # (N, H) ray parameter at each slice
         # float32: this is the model's hot loop (candidates x rays x slices)
-        points = (self.eye[:2] + t[..., None] * self.rays[:, None, :2]).astype(np.float32)  # (N, H, 2)
+        points = (self.eye[:2] + t[..., None] * rays[:, None, :2]).astype(np.float32)  # (N, H, 2)
         offsets = points[None] - axes[:, None, None, :].astype(np.float32)  # (C, N, H, 2)
         gap = np.sqrt(np.einsum("cnhk,cnhk->cnh", offsets, offsets)) - profiles[:, None, :].astype(np.float32)
         gap = np.where((t[None] > 0) & (profiles[:, None, :] > 0), gap, np.inf)
         return np.clip(gap.min(axis=2), 0.0, None).mean(axis=1)
 
 
-def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> int:
-    """Index of the top slice: where r(z) + slope*z first reaches its plateau (the ambiguous cone starts).
+def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[int, float]:
+    """The top slice's index and the lid's height: where r(z) + slope*z reaches its plateau (the ambiguous
+    cone starts).
 
+    The first slice within the tolerance of the plateau stops short of it by up to tolerance / slope;
+    the wall is carried on up at that slice's radius until its reach meets the plateau's (median) level.
     A plateau from the base means the silhouette shows no side (a view from above), so any height fits
     it; the top then comes from the UNSEEN_ASPECT prior instead of collapsing to a disc.
     """
@@ -128,13 +145,16 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> int:
     tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
     top = int(np.nonzero(reach >= reach.max() - tolerance)[0][0])
     if top <= 1:
-        top = min(last, int(np.searchsorted(heights, 2.0 * UNSEEN_ASPECT * profile.max())))
-    return max(1, top)
+        top = max(1, min(last, int(np.searchsorted(heights, 2.0 * UNSEEN_ASPECT * profile.max()))))
+        return top, float(heights[top])
+    plateau = float(np.median(reach[top:]))
+    lid = heights[top] + max(0.0, plateau - reach[top]) / max(slope, 1e-6)
+    return top, float(min(lid, heights[min(top + 1, last)] + (heights[1] - heights[0])))
 
 
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
-        name="lathe", version="2", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="lathe", version="3", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("rgb", "mask", "K", "cam_to_world"),
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
@@ -172,14 +192,26 @@ class LatheModel(ViewpointModel):
         scores, _, _ = misses(np.stack([ts, np.full_like(ts, best_s)], axis=1))
         if not np.isfinite(scores.min()):
             raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-        threshold = scores.min() + PLATEAU_TOLERANCE * max_radius
-        last = int(np.argmin(scores))
-        while last + 1 < len(ts) and scores[last + 1] <= threshold:
+        # The far edge comes from the bottom contour alone: the lowest pixel of each column is what the
+        # base (or the underside) must reach; the other boundary rays hardly change along t, and their
+        # slice quantization would drown the bottom's signal in a mean over all of them.
+        pixel = distance / view.K[0, 0]
+
+        def bottom_miss(t: float) -> float:
+            axis = contact + t * forward + best_s * lateral
+            return float(sil.miss(axis[None], heights, sil.carve(axis[None], heights, max_radius),
+                                  sil.bottom_rays)[0])
+
+        first = int(np.argmin(scores))
+        bottoms = [bottom_miss(t) for t in ts[first:]]
+        threshold = min(bottoms) + BOTTOM_TOLERANCE_PX * pixel
+        last = 0
+        while last + 1 < len(bottoms) and bottoms[last + 1] <= threshold:
             last += 1
-        near, far = ts[last], ts[min(last + 1, len(ts) - 1)]
-        for _ in range(T_BISECTIONS):  # the plateau's far edge between the last explained and the next t
+        near, far = ts[first + last], ts[min(first + last + 1, len(ts) - 1)]
+        for _ in range(T_BISECTIONS):  # the far edge between the last explained and the next t
             mid = 0.5 * (near + far)
-            if misses(np.array([[mid, best_s]]))[0][0] <= threshold:
+            if bottom_miss(mid) <= threshold:
                 near = mid
             else:
                 far = mid
@@ -216,13 +248,57 @@ class LatheModel(ViewpointModel):
         top_ray = sil.top_ray()
         elevation = math.atan2(-top_ray[2], np.linalg.norm(top_ray[:2]))
         slope = 1.0 / math.tan(max(elevation, math.radians(1.0)))
-        top = _flat_top(heights, profile, slope)
+        top, lid = _flat_top(heights, profile, slope)
         radius = np.maximum(profile[: top + 1], 0.02 * profile.max())
-        line = np.concatenate([[[0.0, 0.0]], np.stack([radius, heights[: top + 1]], axis=1),
-                               [[0.0, heights[top]]]])
+        under_r, under_z = _underside(heights[: top + 1], radius)
+        wall = [[radius[top], lid]] if lid > heights[top] + 1e-9 else np.zeros((0, 2))
+        line = np.concatenate([[[0.0, under_z[0] if len(under_z) else 0.0]],
+                               np.stack([under_r, under_z], axis=1).reshape(-1, 2),
+                               np.stack([radius, heights[: top + 1]], axis=1), wall, [[0.0, lid]]])
         solid = trimesh.creation.revolve(line, sections=SECTIONS)
         solid.apply_translation([axis_xy[0], axis_xy[1], 0.0])
+        if len(under_z):
+            # a solid scaled about the camera centre keeps its image: the scale that puts the underside's
+            # lowest point on the support plane keeps the silhouette and stands the solid on the plane
+            depth = -float(under_z[0])
+            scale = sil.eye[2] / (sil.eye[2] + depth)
+            solid.apply_transform(trimesh.transformations.scale_matrix(scale, origin=sil.eye))
         return solid
+
+
+def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hidden underside below a profile that flares out from its base: (radii, heights < 0), bottom first.
+
+    Seen from above the horizon, a rounded underside (ball, fruit, a can's bevel) is hidden behind the
+    rays that graze it, and the farthest axis that explains the bottom contour stands the visible part
+    on the plane, cut where those rays leave it. If the profile widens from its base to a bulge, the
+    arc with a vertical tangent at the bulge through the base is continued down to the axis (or to its
+    lowest point, a flat base): the rounder-profile prior. A profile that does not widen gets nothing.
+    """
+    empty = (np.zeros(0), np.zeros(0))
+    lower = heights <= 0.5 * heights[-1] + 1e-12
+    peak = int(np.argmax(np.where(lower, profile, -np.inf)))
+    r_peak, z_peak, r_base = float(profile[peak]), float(heights[peak]), float(profile[0])
+    rise = r_peak - r_base
+    if peak < 2 or rise < UNDERSIDE_MIN_RISE * r_peak or rise < UNDERSIDE_MIN_SLOPE * z_peak:
+        return empty
+    # least-squares arc radius over the flank between base and bulge (vertical tangent at the bulge)
+    z, r = heights[: peak + 1], profile[: peak + 1]
+    lowest = (z_peak ** 2 + rise ** 2) / (2.0 * rise)
+    candidates = lowest * np.geomspace(0.5, 2.0, 41)
+    candidates = candidates[candidates >= z_peak]
+    if not len(candidates):
+        return empty
+    fits = [r_peak - c + np.sqrt(np.maximum(c * c - (z - z_peak) ** 2, 0.0)) for c in candidates]
+    rho = float(candidates[int(np.argmin([np.sum((f - r) ** 2) for f in fits]))])
+    centre = r_peak - rho
+    bottom = z_peak - (math.sqrt(max(rho * rho - centre * centre, 0.0)) if centre < 0 else rho)
+    depth = min(-bottom, UNDERSIDE_MAX_DEPTH * r_peak)
+    if depth <= heights[1] - heights[0]:
+        return empty
+    zs = np.linspace(-depth, 0.0, max(3, int(round(depth / (heights[1] - heights[0])))), endpoint=False)
+    rs = centre + np.sqrt(np.maximum(rho * rho - (zs - z_peak) ** 2, 0.0))
+    return np.clip(rs, 0.0, None), zs
 
 
 def models() -> list[ViewpointModel]:
