@@ -10,7 +10,7 @@
    score: the cd_l1 metric after registering the unit-sphere-normalized pair (~1.3 s more per model
    and view).
 
-Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick] [--registered]
+Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick] [--registered] [--processes 2]
 """
 
 from __future__ import annotations
@@ -122,37 +122,69 @@ def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
     return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
 
 
-def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool) -> None:
+def object_complementarity(name: str, mesh: trimesh.Trimesh, size: int, protocol: str, registered: bool) -> dict:
+    """One mesh's views of `protocol`: per scorer, the best model of each view and every model's error; CPU s."""
     angles = protocol_views(protocol)
     scorers = {"centred": centred_scorer, **({"registered": registered_scorer} if registered else {})}
+    score_with = {s: make(mesh) for s, make in scorers.items()}
+    best: dict[str, list[str]] = {s: [] for s in scorers}
+    errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
+    cpu: dict[str, list[float]] = {m: [] for m in MODELS}
+    failures = []
+    models = {m: get_model(m) for m in MODELS}
+    for view in views_of(mesh, angles, size):
+        scores: dict[str, dict[str, float]] = {s: {} for s in scorers}
+        for model_name, model in models.items():
+            start = time.process_time()
+            try:
+                recon = call_model(model, view, seed=0)
+            except Exception as exc:  # a failed model simply does not win this view
+                failures.append(f"{model_name} failed on {name}: {exc}")
+                recon = None
+            cpu[model_name].append(time.process_time() - start)
+            for s, score in score_with.items():
+                scores[s][model_name] = float("inf") if recon is None else score(recon)
+                errors[s][model_name].append(scores[s][model_name])
+        for s in scorers:
+            best[s].append(min(scores[s], key=scores[s].get))
+    return {"name": name, "best": best, "errors": errors, "cpu": cpu, "failures": failures}
+
+
+def _one_object(args: tuple) -> dict:
+    """Pool entry: one BLAS thread per worker process, then object_complementarity."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return object_complementarity(*args)
+
+
+def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool,
+                          processes: int = 1) -> None:
+    """Best-on shares and median errors of the models over every mesh's views (meshes spread over `processes`)."""
+    import multiprocessing
+
+    scorers = ["centred", *(["registered"] if registered else [])]
+    print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(protocol_views(protocol))} views) at "
+          f"{size}x{size}, CD-L1 {' and '.join(scorers)}, {processes} process(es) ==")
+    jobs = [(name, mesh, size, protocol, registered) for name, mesh in meshes.items()]
     wins: dict[str, Counter[str]] = {s: Counter() for s in scorers}
     errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
-    models = {m: get_model(m) for m in MODELS}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
-    print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(angles)} views) at {size}x{size}, "
-          f"CD-L1 {' and '.join(scorers)} ==")
-    for name, mesh in meshes.items():
-        score_with = {s: make(mesh) for s, make in scorers.items()}
-        rows: dict[str, Counter[str]] = {s: Counter() for s in scorers}
-        for view in views_of(mesh, angles, size):
-            scores: dict[str, dict[str, float]] = {s: {} for s in scorers}
-            for model_name, model in models.items():
-                start = time.process_time()
-                try:
-                    recon = call_model(model, view, seed=0)
-                except Exception as exc:  # a failed model simply does not win this view
-                    print(f"   {model_name} failed on {name}: {exc}")
-                    recon = None
-                cpu[model_name].append(time.process_time() - start)
-                for s, score in score_with.items():
-                    scores[s][model_name] = float("inf") if recon is None else score(recon)
-                    errors[s][model_name].append(scores[s][model_name])
+    with multiprocessing.get_context("spawn").Pool(processes) as pool:  # spawn: no EGL context crosses a fork
+        for result in pool.imap(_one_object, jobs, chunksize=1):
+            for line in result["failures"]:
+                print("   " + line)
             for s in scorers:
-                best = min(scores[s], key=scores[s].get)
-                wins[s][best] += 1
-                rows[s][best] += 1
-        print(f"{name:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
-                                               for s in scorers), flush=True)
+                wins[s].update(result["best"][s])
+                for m in MODELS:
+                    errors[s][m].extend(result["errors"][s][m])
+            for m in MODELS:
+                cpu[m].extend(result["cpu"][m])
+            rows = {s: Counter(result["best"][s]) for s in scorers}
+            print(f"{result['name']:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
+                                                         for s in scorers), flush=True)
+        pool.close()  # let the workers exit on their own (the with block would terminate them mid-teardown)
+        pool.join()
     for s in scorers:
         total = sum(wins[s].values())
         unit = "unit sphere x1000" if s == "registered" else "mm"
@@ -173,6 +205,7 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
     parser.add_argument("--registered", action="store_true",
                         help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
+    parser.add_argument("--processes", type=int, default=1, help="worker processes of the complementarity check")
     args = parser.parse_args(argv)
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
@@ -182,7 +215,7 @@ def main(argv: list[str]) -> None:
         else:
             meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
         for protocol in args.protocols.split(","):
-            bench_complementarity(meshes, args.size, protocol, args.registered)
+            bench_complementarity(meshes, args.size, protocol, args.registered, args.processes)
 
 
 if __name__ == "__main__":
