@@ -11,11 +11,15 @@
    and view).
 
 Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick] [--registered] [--processes 2]
+Iterating on one model: save every view's scores once (--protocols gso15 --scores-out scores.json), then
+recompute only that model against the others' saved scores (--models lathe --reuse scores.json).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import sys
 import tempfile
@@ -122,32 +126,34 @@ def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
     return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
 
 
-def object_complementarity(name: str, mesh: trimesh.Trimesh, size: int, protocol: str, registered: bool) -> dict:
-    """One mesh's views of `protocol`: per scorer, the best model of each view and every model's error; CPU s."""
+def object_complementarity(name: str, mesh: trimesh.Trimesh, size: int, protocol: str, registered: bool,
+                           run: tuple[str, ...] = MODELS, stored: list | None = None) -> dict:
+    """One mesh's views of `protocol`: per view and scorer every model's error (the models in `run` computed,
+    the others taken from `stored`, this object's saved views); CPU s of the computed models."""
     angles = protocol_views(protocol)
     scorers = {"centred": centred_scorer, **({"registered": registered_scorer} if registered else {})}
     score_with = {s: make(mesh) for s, make in scorers.items()}
-    best: dict[str, list[str]] = {s: [] for s in scorers}
-    errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
-    failures = []
-    models = {m: get_model(m) for m in MODELS}
-    for view in views_of(mesh, angles, size):
+    failures, views = [], []
+    models = {m: get_model(m) for m in run}
+    for i, view in enumerate(views_of(mesh, angles, size)):
         scores: dict[str, dict[str, float]] = {s: {} for s in scorers}
-        for model_name, model in models.items():
+        for model_name in MODELS:
+            if model_name not in models:
+                for s in scorers:
+                    scores[s][model_name] = stored[i]["scores"][s][model_name]
+                continue
             start = time.process_time()
             try:
-                recon = call_model(model, view, seed=0)
+                recon = call_model(models[model_name], view, seed=0)
             except Exception as exc:  # a failed model simply does not win this view
                 failures.append(f"{model_name} failed on {name}: {exc}")
                 recon = None
             cpu[model_name].append(time.process_time() - start)
             for s, score in score_with.items():
                 scores[s][model_name] = float("inf") if recon is None else score(recon)
-                errors[s][model_name].append(scores[s][model_name])
-        for s in scorers:
-            best[s].append(min(scores[s], key=scores[s].get))
-    return {"name": name, "best": best, "errors": errors, "cpu": cpu, "failures": failures}
+        views.append({"elevation": angles[i][0], "azimuth": angles[i][1], "scores": scores})
+    return {"name": name, "views": views, "cpu": cpu, "failures": failures}
 
 
 def _one_object(args: tuple) -> dict:
@@ -158,40 +164,79 @@ def _one_object(args: tuple) -> dict:
         return object_complementarity(*args)
 
 
+def _json_scores(views: list[dict]) -> list[dict]:
+    """Views with +inf (a failed model) written as null, so the file is strict JSON."""
+    return [{**v, "scores": {s: {m: (None if math.isinf(x) else x) for m, x in per.items()}
+                             for s, per in v["scores"].items()}} for v in views]
+
+
+def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, run: tuple[str, ...]) -> dict:
+    """Saved per-view scores (--scores-out) for reuse: same size, protocol and scorers, and every reused model
+    at the version it has now (a changed model must be recomputed: list it in --models)."""
+    saved = json.loads(path.read_text())
+    want = {"size": size, "protocol": protocol, "registered": registered}
+    got = {k: saved.get(k) for k in want}
+    if got != want:
+        raise SystemExit(f"{path}: scores were saved for {got}, this run is {want}")
+    stale = [m for m in MODELS if m not in run and saved["versions"].get(m) != get_model(m).spec.version]
+    if stale:
+        raise SystemExit(f"{path}: saved scores of {stale} are from another model version; add them to --models")
+    for views in saved["objects"].values():
+        for v in views:
+            v["scores"] = {s: {m: (float("inf") if x is None else x) for m, x in per.items()}
+                           for s, per in v["scores"].items()}
+    return saved["objects"]
+
+
 def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool,
-                          processes: int = 1) -> None:
+                          processes: int = 1, run: tuple[str, ...] = MODELS, reuse: Path | None = None,
+                          scores_out: Path | None = None) -> None:
     """Best-on shares and median errors of the models over every mesh's views (meshes spread over `processes`)."""
     import multiprocessing
 
     scorers = ["centred", *(["registered"] if registered else [])]
+    stored = load_stored_scores(reuse, size, protocol, registered, run) if reuse else {}
+    missing = [name for name in meshes if reuse and name not in stored]
+    if missing:
+        raise SystemExit(f"{reuse}: no saved scores for {missing}")
     print(f"\n== complementarity: {len(meshes)} meshes x {protocol} ({len(protocol_views(protocol))} views) at "
-          f"{size}x{size}, CD-L1 {' and '.join(scorers)}, {processes} process(es) ==")
-    jobs = [(name, mesh, size, protocol, registered) for name, mesh in meshes.items()]
+          f"{size}x{size}, CD-L1 {' and '.join(scorers)}, {processes} process(es); computed: {', '.join(run)}"
+          f"{f'; the others from {reuse}' if reuse else ''} ==")
+    jobs = [(name, mesh, size, protocol, registered, run, stored.get(name)) for name, mesh in meshes.items()]
     wins: dict[str, Counter[str]] = {s: Counter() for s in scorers}
     errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
+    per_object: dict[str, list[dict]] = {}
     with multiprocessing.get_context("spawn").Pool(processes) as pool:  # spawn: no EGL context crosses a fork
         for result in pool.imap(_one_object, jobs, chunksize=1):
             for line in result["failures"]:
                 print("   " + line)
+            per_object[result["name"]] = result["views"]
+            rows = {s: Counter(min(v["scores"][s], key=v["scores"][s].get) for v in result["views"]) for s in scorers}
             for s in scorers:
-                wins[s].update(result["best"][s])
-                for m in MODELS:
-                    errors[s][m].extend(result["errors"][s][m])
+                wins[s].update(rows[s])
+                for v in result["views"]:
+                    for m in MODELS:
+                        errors[s][m].append(v["scores"][s][m])
             for m in MODELS:
                 cpu[m].extend(result["cpu"][m])
-            rows = {s: Counter(result["best"][s]) for s in scorers}
             print(f"{result['name']:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
                                                          for s in scorers), flush=True)
         pool.close()  # let the workers exit on their own (the with block would terminate them mid-teardown)
         pool.join()
+    if scores_out:
+        scores_out.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
+                                          "versions": {m: get_model(m).spec.version for m in MODELS},
+                                          "objects": {k: _json_scores(v) for k, v in per_object.items()}}, indent=1))
+        print(f"per-view scores written to {scores_out}")
     for s in scorers:
         total = sum(wins[s].values())
         unit = "unit sphere x1000" if s == "registered" else "mm"
         print(f"\n{s}: {'model':16s} {'best on':>8s} {'share':>6s} {'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
         for m in MODELS:
+            median_cpu = f"{np.median(cpu[m]):13.3f}" if cpu[m] else f"{'(stored)':>13s}"
             print(f"{'':{len(s) + 2}s}{m:16s} {wins[s][m]:8d} {wins[s][m] / total:6.1%} "
-                  f"{1000 * np.median(errors[s][m]):24.2f} {np.median(cpu[m]):13.3f}")
+                  f"{1000 * np.median(errors[s][m]):24.2f} {median_cpu}")
 
 
 def main(argv: list[str]) -> None:
@@ -206,6 +251,10 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--registered", action="store_true",
                         help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
     parser.add_argument("--processes", type=int, default=1, help="worker processes of the complementarity check")
+    parser.add_argument("--models", default=",".join(MODELS),
+                        help="models the complementarity check computes (the others come from --reuse)")
+    parser.add_argument("--reuse", type=Path, help="per-view scores saved by --scores-out, for the models not computed")
+    parser.add_argument("--scores-out", type=Path, help="write every view's per-model scores (JSON) here")
     args = parser.parse_args(argv)
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
@@ -214,8 +263,13 @@ def main(argv: list[str]) -> None:
             meshes = builtin_meshes(4 if args.quick else args.objects)
         else:
             meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
-        for protocol in args.protocols.split(","):
-            bench_complementarity(meshes, args.size, protocol, args.registered, args.processes)
+        run = tuple(m for m in MODELS if m in args.models.split(","))
+        protocols = args.protocols.split(",")
+        if (args.reuse or args.scores_out) and len(protocols) != 1:
+            raise SystemExit("--reuse / --scores-out hold one protocol: pass a single --protocols")
+        for protocol in protocols:
+            bench_complementarity(meshes, args.size, protocol, args.registered, args.processes, run, args.reuse,
+                                  args.scores_out)
 
 
 if __name__ == "__main__":
