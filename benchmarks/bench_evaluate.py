@@ -176,7 +176,8 @@ def bench_protocol(seeds: int, processes: int, threads: int = 1) -> None:
     _protocol_data = synthetic_scores(n_objects=1030, views=15, n_categories=20, d=4352, n_invariant=0, seed=0)
     n, d = _protocol_data.X.shape
     print(f"\nprotocol: {n:,} × {d:,} synthetic (scout.routing.synthetic), routers {', '.join(PROTOCOL_ROUTERS)}; "
-          f"{seeds} seed(s) on {processes} process(es) × {threads} thread(s); load average {os.getloadavg()[0]:.2f} at start")
+          f"{seeds} seed(s) on {processes} process(es) × {threads} thread(s); "
+          f"load average {os.getloadavg()[0]:.2f} at start")
     start = time.perf_counter()
     with multiprocessing.get_context("fork").Pool(processes, initializer=_set_threads, initargs=(threads,)) as pool:
         per_seed = pool.map(_protocol_seed, range(50, 50 + seeds), chunksize=1)

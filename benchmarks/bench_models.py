@@ -166,10 +166,18 @@ def _one_object(args: tuple) -> dict:
         return object_complementarity(*args)
 
 
-def _json_scores(views: list[dict]) -> list[dict]:
-    """Views with +inf (a failed model) written as null, so the file is strict JSON."""
-    return [{**v, "scores": {s: {m: (None if math.isinf(x) else x) for m, x in per.items()}
-                             for s, per in v["scores"].items()}} for v in views]
+def _map_scores(views: list[dict], fn: Callable) -> list[dict]:
+    """The views with ``fn`` applied to every (scorer, model) score."""
+    return [{**v, "scores": {s: {m: fn(x) for m, x in per.items()} for s, per in v["scores"].items()}}
+            for v in views]
+
+
+def _to_json(x: float) -> float | None:
+    return None if math.isinf(x) else x  # a failed model's +inf as null: the file stays strict JSON
+
+
+def _from_json(x: float | None) -> float:
+    return float("inf") if x is None else x
 
 
 def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, run: tuple[str, ...]) -> dict:
@@ -183,11 +191,7 @@ def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, r
     stale = [m for m in MODELS if m not in run and saved["versions"].get(m) != get_model(m).spec.version]
     if stale:
         raise SystemExit(f"{path}: saved scores of {stale} are from another model version; add them to --models")
-    for views in saved["objects"].values():
-        for v in views:
-            v["scores"] = {s: {m: (float("inf") if x is None else x) for m, x in per.items()}
-                           for s, per in v["scores"].items()}
-    return saved["objects"]
+    return {name: _map_scores(views, _from_json) for name, views in saved["objects"].items()}
 
 
 def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool,
@@ -229,7 +233,7 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
     if scores_out:
         scores_out.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
                                           "versions": {m: get_model(m).spec.version for m in MODELS},
-                                          "objects": {k: _json_scores(v) for k, v in per_object.items()}}, indent=1))
+                                          "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
         print(f"per-view scores written to {scores_out}")
     for s in scorers:
         total = sum(wins[s].values())
@@ -248,7 +252,8 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--skip-cost", action="store_true")
     parser.add_argument("--skip-mix", action="store_true")
     parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
-    parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"), help="meshes of the complementarity check")
+    parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"),
+                        help="meshes of the complementarity check")
     parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
     parser.add_argument("--registered", action="store_true",
                         help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
@@ -265,7 +270,11 @@ def main(argv: list[str]) -> None:
             meshes = builtin_meshes(4 if args.quick else args.objects)
         else:
             meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
-        run = tuple(m for m in MODELS if m in args.models.split(","))
+        asked = [m for m in args.models.split(",") if m and m != "none"]
+        if set(asked) - set(MODELS) or (len(asked) < len(MODELS) and not args.reuse):
+            raise SystemExit(f"--models takes a subset of {','.join(MODELS)} (or none), and the models left out "
+                             f"need --reuse; got {args.models!r}")
+        run = tuple(m for m in MODELS if m in asked)
         protocols = args.protocols.split(",")
         if (args.reuse or args.scores_out) and len(protocols) != 1:
             raise SystemExit("--reuse / --scores-out hold one protocol: pass a single --protocols")

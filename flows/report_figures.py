@@ -125,11 +125,13 @@ def _tile(cell: SheetCell, camera: Camera) -> tuple[np.ndarray | None, str]:
     return None, ""
 
 
-TileCache = dict  # (cell, camera key) -> (picture, why), shared by the sheets of one report build
+# (cell, camera key) -> (picture, why): shared by the sheets of one report build
+TileCache = dict[tuple, tuple[np.ndarray | None, str]]
 
 
 def _cached_tile(cell: SheetCell, camera: Camera, cache: TileCache | None) -> tuple[np.ndarray | None, str]:
-    """_tile, looked up in ``cache`` for cells without a placement (a ground truth repeats on every model's sheet)."""
+    """_tile, looked up in ``cache`` for cells without a placement (a ground truth repeats on every model's
+    sheet)."""
     if cache is None or cell.placement is not None:
         return _tile(cell, camera)
     key = (cell, camera.K.tobytes(), camera.cam_to_world.tobytes(), camera.width, camera.height, camera.near,
@@ -139,7 +141,8 @@ def _cached_tile(cell: SheetCell, camera: Camera, cache: TileCache | None) -> tu
     return cache[key]
 
 
-def write_contact_sheet(rows: list[SheetRow], path: Path, tile: int = SHEET_TILE, cache: TileCache | None = None) -> None:
+def write_contact_sheet(rows: list[SheetRow], path: Path, tile: int = SHEET_TILE,
+                        cache: TileCache | None = None) -> None:
     """One PNG: a row per object (its view, then each model's mesh from that view's camera)."""
     columns = max(len(r.cells) for r in rows)
     images, labels = [], []

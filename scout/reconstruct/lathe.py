@@ -112,7 +112,8 @@ class _Silhouette:
             high = np.where(fits, high, mid)
         return np.where(axis_inside, low, 0.0)
 
-    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray, rays: np.ndarray | None = None) -> np.ndarray:
+    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray,
+             rays: np.ndarray | None = None) -> np.ndarray:
         """Per candidate, how far (metres, mean) the silhouette's boundary rays pass outside its solid.
 
         The solid's silhouette should reach the mask boundary everywhere, so the boundary rays should

@@ -136,7 +136,7 @@ def _same_clustering(a: np.ndarray, b: np.ndarray) -> bool:
 
 def kmeans_labels(X: np.ndarray, n_clusters: int, seed: int, n_init: int = 10, max_iter: int = 300,
                   tol: float = 1e-4) -> np.ndarray:
-    """Cluster labels of KMeans(n_clusters, init='k-means++', n_init, max_iter, tol, random_state=seed).fit_predict(X)."""
+    """The labels of KMeans(n_clusters, init='k-means++', n_init, max_iter, tol, random_state=seed).fit_predict(X)."""
     X = np.asarray(X)
     if X.ndim != 2 or X.shape[0] < n_clusters:
         raise InvalidInputError(f"k-means needs an n × d matrix with at least {n_clusters} rows, got shape {X.shape}")

@@ -5,7 +5,8 @@ model (init N(0, 0.78)); logits = cosine(backbone(x), embedding) / T with T = 0.
 are scores exp(u / 0.1). Loss = sample-LLM contrastive loss (top_k = 2 positives, last_k = 1
 negative) + 1.0 x cluster contrastive loss (KMeans(5, random_state = seed, n_init = 10) on the
 training features, sklearn's algorithm as kmeans.py runs it; one same-cluster positive and H = 3
-other-cluster negatives per sample, cosine similarities without temperature). AdamW(1e-4, wd 1e-4), 1000 steps of batch 128.
+other-cluster negatives per sample, cosine similarities without temperature). AdamW(1e-4, wd 1e-4),
+1000 steps of batch 128.
 
 Quirks of the reference kept on purpose: a positive whose score is <= 0 is masked; a negative
 whose score is > 0.5 is excluded (-inf), which with exp(-DCD / 0.1) drops negatives with DCD < 0.069;
