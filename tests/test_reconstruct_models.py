@@ -63,8 +63,8 @@ def shapes() -> dict[str, trimesh.Trimesh]:
     return {name: make() for name, make in SHAPES.items()}
 
 
-def render(mesh: trimesh.Trimesh, elevation: float, azimuth: float) -> ViewInput:
-    with ObjectRenderer(mesh, SIZE, SIZE) as renderer:
+def render(mesh: trimesh.Trimesh, elevation: float, azimuth: float, size: int = SIZE) -> ViewInput:
+    with ObjectRenderer(mesh, size, size) as renderer:
         r = renderer.render_view(ViewSpec("custom", elevation, azimuth, "flash"))
     return ViewInput(rgb=r.rgb, K=r.camera.K, cam_to_world=r.camera.cam_to_world, depth=r.depth, mask=r.mask)
 
@@ -131,6 +131,20 @@ def test_lathe_keeps_a_ball_round_from_above_the_horizon():
     height, width = mesh.extents[2], mesh.extents[:2].max()
     assert abs(height / width - 1.0) < 0.15
     assert abs(mesh.bounds[0, 2]) < 1e-9 and mesh.is_watertight
+
+
+def test_lathe_keeps_a_bevelled_can_tall_from_high_above():
+    # regression (lathe 4): the farthest axis put a sharp base corner at the contact, ~3 mm behind the
+    # bevelled foot; seen from 75 degrees that sank the lid by 3 mm x tan(75) and more and widened the can
+    # (soda can 117.5 x 67.3 mm: 101.6 x 71.2 mm at 256x256 before, 110.3 x 67.6 now); the axis keeps the
+    # foot's inset
+    from scout.catalog.builtin import builtin_object
+
+    can = builtin_object(0, seed=0)
+    assert can.kind == "can"
+    mesh = call_model(get_model("lathe"), render(can.mesh, 75.0, 30.0, size=256), seed=0)
+    assert abs(mesh.extents[2] / can.mesh.extents[2] - 1.0) < 0.1
+    assert abs(mesh.extents[0] / can.mesh.extents[0] - 1.0) < 0.03
 
 
 def test_backprojection_and_visibility_agree_with_the_render(shapes):

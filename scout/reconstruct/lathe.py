@@ -4,14 +4,15 @@ For a candidate axis standing on the support plane, every horizontal slice gets 
 whose projection stays inside the (hole-filled) mask: the visual hull restricted to solids of
 revolution. The axis is the farthest candidate whose solid still reaches the silhouette's bottom
 contour (the lowest pixel of each column; nearer axes explain the outline too, with thinner solids,
-farther ones leave the bottom contour uncovered). A profile that flares out from that base to a bulge
-(ball, fruit, a bevelled can) has its underside hidden behind the grazing rays: it is continued as the
-bulge's arc and the solid is scaled about the camera centre (which keeps its image) until that
-underside stands on the plane. One view cannot tell
-a flat top from a cone whose slope matches the rays over the silhouette's top, so the profile is cut
-where it starts to follow that slope (flat-top prior); seen from above, where the silhouette shows no
-side at all, the height is a prior share of the width. Needs no depth. Strong on cans, bottles, bowls
-and balls seen from the side; weak from the top, on bowls from above, and on boxes and tools.
+farther ones leave the bottom contour uncovered), brought nearer by a bevelled foot's prior inset where
+the view shows a side (a sharp corner at the contact explains the contour as well, from too far). A
+profile that flares out from that base to a bulge (ball, fruit) has its underside hidden behind the
+grazing rays: it is continued as the bulge's arc and the solid is scaled about the camera centre (which
+keeps its image) until that underside stands on the plane. One view cannot tell a flat top from a cone
+whose slope matches the rays over the silhouette's top, so the profile is cut where it starts to follow
+that slope (flat-top prior); seen from above, where the silhouette shows no side at all, the height is a
+prior share of the width. Needs no depth. Strong on cans and bottles seen from 35 to 75 degrees; weak
+from the top, on balls and fruit (the underside is a guess), bowls, mugs, boxes and tools.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from scout.reconstruct.partial_cloud import camera_center, horizontal_view_direc
 LEVELS = 48  # horizontal slices of the profile while searching the axis
 FINE_LEVELS = 128  # slices of the output profile
 ANGLES = 24  # points tested on each slice's circle
-BISECTIONS = 8  # radius resolution: max_radius / 2**BISECTIONS
+BISECTIONS = 8  # radius resolution while searching the axis: max_radius / 2**BISECTIONS
+FINE_BISECTIONS = 12  # and of the output profile (at 8 its ~1 mm steps read as a flare at the base)
 BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candidate
 SECTIONS = 48  # facets around the output solid
 BOTTOM_TOLERANCE_PX = 0.2  # mean bottom-contour miss (pixels at the contact's distance) still counted as explained
@@ -36,6 +38,7 @@ T_BISECTIONS = 5  # refinement steps of the axis distance
 UNDERSIDE_MIN_RISE = 0.03  # base-to-bulge widening (share of the bulge radius) that says the underside is hidden
 UNDERSIDE_MIN_SLOPE = 0.1  # and its mean slope dr/dz (a straight wall with a wobble is no flare)
 UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the bulge radius)
+FOOT_INSET = 0.003  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet)
 UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
@@ -89,7 +92,8 @@ class _Silhouette:
         result[ok] = level >= 0.5
         return result
 
-    def carve(self, axes: np.ndarray, heights: np.ndarray, max_radius: float) -> np.ndarray:
+    def carve(self, axes: np.ndarray, heights: np.ndarray, max_radius: float,
+              bisections: int = BISECTIONS) -> np.ndarray:
         """Profiles (C, H): per axis candidate and height, the largest circle projecting inside the mask.
 
         The mask is hole-filled, so a circle inside it means the whole disc is inside, and concentric
@@ -102,7 +106,7 @@ class _Silhouette:
         low = np.zeros(centres.shape[:2])
         high = np.full(centres.shape[:2], max_radius)
         axis_inside = self.inside(centres)
-        for _ in range(BISECTIONS):
+        for _ in range(bisections):
             mid = 0.5 * (low + high)
             points = centres[:, :, None, :].copy()
             points = np.broadcast_to(points, (*centres.shape[:2], ANGLES, 3)).copy()
@@ -131,6 +135,15 @@ class _Silhouette:
         return np.clip(gap.min(axis=2), 0.0, None).mean(axis=1)
 
 
+def _plateau_start(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[int, np.ndarray]:
+    """The first slice whose reach r(z) + slope*z is within tolerance of its plateau (<= 1 when seen from
+    above), and the reach of every occupied slice."""
+    last = int(np.nonzero(profile > 0)[0][-1])
+    reach = profile[: last + 1] + slope * heights[: last + 1]
+    tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
+    return int(np.nonzero(reach >= reach.max() - tolerance)[0][0]), reach
+
+
 def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[int, float]:
     """The top slice's index and the lid's height: where r(z) + slope*z reaches its plateau (the ambiguous
     cone starts).
@@ -140,11 +153,8 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[i
     A plateau from the base means the silhouette shows no side (a view from above), so any height fits
     it; the top then comes from the UNSEEN_ASPECT prior instead of collapsing to a disc.
     """
-    occupied = np.nonzero(profile > 0)[0]
-    last = int(occupied[-1])
-    reach = profile[: last + 1] + slope * heights[: last + 1]
-    tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
-    top = int(np.nonzero(reach >= reach.max() - tolerance)[0][0])
+    top, reach = _plateau_start(heights, profile, slope)
+    last = len(reach) - 1
     if top <= 1:
         top = max(1, min(last, int(np.searchsorted(heights, 2.0 * UNSEEN_ASPECT * profile.max()))))
         return top, float(heights[top])
@@ -155,7 +165,7 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[i
 
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
-        name="lathe", version="3", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="lathe", version="4", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("rgb", "mask", "K", "cam_to_world"),
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
@@ -216,12 +226,23 @@ class LatheModel(ViewpointModel):
                 near = mid
             else:
                 far = mid
-        axis_xy = contact + near * forward + best_s * lateral
         fine_heights = np.linspace(0.0, heights[-1], FINE_LEVELS)
-        profile = sil.carve(axis_xy[None], fine_heights, max_radius)[0]
-        if not np.any(profile > 0):
-            raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-        return self._solid(sil, axis_xy, fine_heights, median_filter(profile, size=3, mode="nearest"))
+
+        def fine_profile(t: float) -> tuple[np.ndarray, np.ndarray]:
+            axis = contact + t * forward + best_s * lateral
+            profile = sil.carve(axis[None], fine_heights, max_radius, FINE_BISECTIONS)[0]
+            if not np.any(profile > 0):
+                raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
+            return axis, median_filter(profile, size=3, mode="nearest")
+
+        axis_xy, profile = fine_profile(near)
+        # A sharp base corner at the contact explains the bottom contour as well as the rounded or bevelled
+        # foot that real containers stand on, from an axis farther by the foot's inset: take the foot where
+        # the view shows a side (from above, the contact says little about the axis, and the nearer axis
+        # would read the foot's band as a wall).
+        if _plateau_start(fine_heights, profile, _cone_slope(sil))[0] > 1:
+            axis_xy, profile = fine_profile(max(0.0, near - FOOT_INSET))
+        return self._solid(sil, axis_xy, fine_heights, profile)
 
     @staticmethod
     def _front_contact(sil: _Silhouette) -> np.ndarray:
@@ -245,11 +266,7 @@ class LatheModel(ViewpointModel):
 
     @staticmethod
     def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray) -> trimesh.Trimesh:
-        # the ambiguous cone is what the rays over the top of the silhouette sweep: its slope is theirs
-        top_ray = sil.top_ray()
-        elevation = math.atan2(-top_ray[2], np.linalg.norm(top_ray[:2]))
-        slope = 1.0 / math.tan(max(elevation, math.radians(1.0)))
-        top, lid = _flat_top(heights, profile, slope)
+        top, lid = _flat_top(heights, profile, _cone_slope(sil))
         radius = np.maximum(profile[: top + 1], 0.02 * profile.max())
         under_r, under_z = _underside(heights[: top + 1], radius)
         wall = [[radius[top], lid]] if lid > heights[top] + 1e-9 else np.zeros((0, 2))
@@ -267,6 +284,13 @@ class LatheModel(ViewpointModel):
         return solid
 
 
+def _cone_slope(sil: _Silhouette) -> float:
+    """dr/dz of the ambiguous cone: what the rays over the top of the silhouette sweep has their slope."""
+    top_ray = sil.top_ray()
+    elevation = math.atan2(-top_ray[2], np.linalg.norm(top_ray[:2]))
+    return 1.0 / math.tan(max(elevation, math.radians(1.0)))
+
+
 def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The hidden underside below a profile that flares out from its base: (radii, heights < 0), bottom first.
 
@@ -274,14 +298,16 @@ def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np
     rays that graze it, and the farthest axis that explains the bottom contour stands the visible part
     on the plane, cut where those rays leave it. If the profile widens from its base to a bulge, the
     arc with a vertical tangent at the bulge through the base is continued down to the axis (or to its
-    lowest point, a flat base): the rounder-profile prior. A profile that does not widen gets nothing.
+    lowest point, a flat base): the rounder-profile prior. A profile that does not widen gets nothing, nor
+    one that widens by no more than the foot's inset (FOOT_INSET), which the axis placement put there.
     """
     empty = (np.zeros(0), np.zeros(0))
     lower = heights <= 0.5 * heights[-1] + 1e-12
     peak = int(np.argmax(np.where(lower, profile, -np.inf)))
     r_peak, z_peak, r_base = float(profile[peak]), float(heights[peak]), float(profile[0])
     rise = r_peak - r_base
-    if peak < 2 or rise < UNDERSIDE_MIN_RISE * r_peak or rise < UNDERSIDE_MIN_SLOPE * z_peak:
+    flare = rise - FOOT_INSET
+    if peak < 2 or flare < UNDERSIDE_MIN_RISE * r_peak or rise < UNDERSIDE_MIN_SLOPE * z_peak:
         return empty
     # least-squares arc radius over the flank between base and bulge (vertical tangent at the bulge)
     z, r = heights[: peak + 1], profile[: peak + 1]
