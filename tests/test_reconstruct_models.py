@@ -134,10 +134,10 @@ def test_lathe_keeps_a_ball_round_from_above_the_horizon():
 
 
 def test_lathe_keeps_a_bevelled_can_tall_from_high_above():
-    # regression (lathe 4): the farthest axis put a sharp base corner at the contact, ~3 mm behind the
-    # bevelled foot; seen from 75 degrees that sank the lid by 3 mm x tan(75) and more and widened the can
-    # (soda can 117.5 x 67.3 mm: 101.6 x 71.2 mm at 256x256 before, 110.3 x 67.6 now); the axis keeps the
-    # foot's inset
+    # regression (lathe 5): the farthest axis put a sharp base corner at the contact, 2-3 mm behind the
+    # bevelled foot; seen from 75 degrees that sank the lid by the offset x tan(75) and more and widened the
+    # can (soda can 117.5 x 67.3 mm: 101.6 x 71.2 mm at 256x256 with lathe 3, 107.2 x 68.8 now); the axis
+    # keeps a prior foot inset
     from scout.catalog.builtin import builtin_object
 
     can = builtin_object(0, seed=0)
@@ -145,6 +145,19 @@ def test_lathe_keeps_a_bevelled_can_tall_from_high_above():
     mesh = call_model(get_model("lathe"), render(can.mesh, 75.0, 30.0, size=256), seed=0)
     assert abs(mesh.extents[2] / can.mesh.extents[2] - 1.0) < 0.1
     assert abs(mesh.extents[0] / can.mesh.extents[0] - 1.0) < 0.03
+
+
+def test_lathe_continues_round_flanks_but_not_rims():
+    # regression (lathe 5): a can whose rim stands proud of its base got a ball's hidden underside (the YCB
+    # soup can at 45 degrees: registered CD-L1 x1000 119 instead of 32); only an arc-shaped flank gets one
+    from scout.reconstruct.lathe import _underside
+
+    heights = np.linspace(0.0, 0.1, 128)
+    ball = np.sqrt(np.clip(0.04 ** 2 - (heights - 0.028) ** 2, 0.0, None))  # cut 12 mm above its bottom
+    radii, depths = _underside(heights, ball)
+    assert len(depths) and abs(depths[0] + 0.012) < 0.004 and radii[0] < 0.5 * ball[0]
+    can = np.where(heights < 0.01, 0.0295, 0.0335)  # a rim 4 mm proud of the base, 10 mm up
+    assert len(_underside(heights, can)[1]) == 0
 
 
 def test_backprojection_and_visibility_agree_with_the_render(shapes):

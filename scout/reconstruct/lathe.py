@@ -38,7 +38,9 @@ T_BISECTIONS = 5  # refinement steps of the axis distance
 UNDERSIDE_MIN_RISE = 0.03  # base-to-bulge widening (share of the bulge radius) that says the underside is hidden
 UNDERSIDE_MIN_SLOPE = 0.1  # and its mean slope dr/dz (a straight wall with a wobble is no flare)
 UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the bulge radius)
-FOOT_INSET = 0.003  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet)
+UNDERSIDE_MAX_MISFIT = 0.06  # RMS misfit of the flank's arc (share of the rise): balls 0.01-0.04, rimmed cans 0.1+
+FOOT_INSET = 0.002  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet);
+# 3 mm suits the builtin cans (their bevel) but costs real YCB containers 6.5% CD-L1, 2 mm costs them 2%
 UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
@@ -165,7 +167,7 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[i
 
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
-        name="lathe", version="4", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="lathe", version="5", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("rgb", "mask", "K", "cam_to_world"),
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
@@ -299,7 +301,8 @@ def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np
     on the plane, cut where those rays leave it. If the profile widens from its base to a bulge, the
     arc with a vertical tangent at the bulge through the base is continued down to the axis (or to its
     lowest point, a flat base): the rounder-profile prior. A profile that does not widen gets nothing, nor
-    one that widens by no more than the foot's inset (FOOT_INSET), which the axis placement put there.
+    one that widens by no more than the foot's inset (FOOT_INSET), which the axis placement put there, nor
+    one whose flank is no arc (the rims and beads of cans).
     """
     empty = (np.zeros(0), np.zeros(0))
     lower = heights <= 0.5 * heights[-1] + 1e-12
@@ -317,7 +320,11 @@ def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np
     if not len(candidates):
         return empty
     fits = [r_peak - c + np.sqrt(np.maximum(c * c - (z - z_peak) ** 2, 0.0)) for c in candidates]
-    rho = float(candidates[int(np.argmin([np.sum((f - r) ** 2) for f in fits]))])
+    misfits = [np.sqrt(np.mean((f - r) ** 2)) for f in fits]
+    best = int(np.argmin(misfits))
+    if misfits[best] > UNDERSIDE_MAX_MISFIT * rise:  # a rim or a bead, not a round flank
+        return empty
+    rho = float(candidates[best])
     centre = r_peak - rho
     bottom = z_peak - (math.sqrt(max(rho * rho - centre * centre, 0.0)) if centre < 0 else rho)
     depth = min(-bottom, UNDERSIDE_MAX_DEPTH * r_peak)
