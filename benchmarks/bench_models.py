@@ -14,7 +14,9 @@ Run: PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_models.py [--quick]
 Iterating on one model: save every view's scores once (--protocols gso15 --scores-out scores.json), then
 recompute only that model against the others' saved scores (--models lathe --reuse scores.json).
 benchmarks/results/complementarity_builtin24_gso15_256.json holds all 24 builtin objects' gso15 scores at
-256² (--objects 24 --protocols gso15 --registered; its model versions are inside).
+256² (--objects 24 --protocols gso15 --registered; its model versions are inside), and
+complementarity_ycb10_gso15_256.json the ten YCB scans' (--set ycb --protocols gso15 --registered): the builtin
+set is our own generator's, so check a model change on both.
 """
 
 from __future__ import annotations
