@@ -40,7 +40,8 @@ UNDERSIDE_MIN_SLOPE = 0.1  # and its mean slope dr/dz (a straight wall with a wo
 UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the bulge radius)
 UNDERSIDE_MAX_MISFIT = 0.06  # RMS misfit of the flank's arc (share of the rise): balls 0.01-0.04, rimmed cans 0.1+
 FOOT_INSET = 0.002  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet);
-# 3 mm suits the builtin cans (their bevel) but costs real YCB containers 6.5% CD-L1, 2 mm costs them 2%
+# 3 mm (the builtin cans' bevel) cost five real YCB containers 6.5% registered CD-L1, 2 mm 2%; over the
+# ten-scan YCB set 2 mm is neutral (geo-mean 1.001 against no inset and the old profile)
 UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
