@@ -149,7 +149,7 @@ def test_lathe_keeps_a_bevelled_can_tall_from_high_above():
 
 def test_lathe_continues_round_flanks_but_not_rims():
     # regression (lathe 5): a can whose rim stands proud of its base got a ball's hidden underside (the YCB
-    # soup can at 45 degrees: registered CD-L1 x1000 119 instead of 32); only an arc-shaped flank gets one
+    # soup can at 45 degrees: registered CD-L1 x1000 120 with lathe 4, 37 now); only an arc-shaped flank gets one
     from scout.reconstruct.lathe import _underside
 
     heights = np.linspace(0.0, 0.1, 128)

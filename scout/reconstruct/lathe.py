@@ -41,7 +41,7 @@ UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the b
 UNDERSIDE_MAX_MISFIT = 0.06  # RMS misfit of the flank's arc (share of the rise): balls 0.01-0.04, rimmed cans 0.1+
 FOOT_INSET = 0.002  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet);
 # 3 mm (the builtin cans' bevel) cost five real YCB containers 6.5% registered CD-L1, 2 mm 2%; over the
-# ten-scan YCB set 2 mm is neutral (geo-mean 1.001 against no inset and the old profile)
+# ten-scan YCB set lathe 5 (2 mm) is neutral against lathe 3 (no inset): geo-mean CD-L1 ratio 1.001
 UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
@@ -239,13 +239,14 @@ class LatheModel(ViewpointModel):
             return axis, median_filter(profile, size=3, mode="nearest")
 
         axis_xy, profile = fine_profile(near)
+        slope = _cone_slope(sil)
         # A sharp base corner at the contact explains the bottom contour as well as the rounded or bevelled
         # foot that real containers stand on, from an axis farther by the foot's inset: take the foot where
         # the view shows a side (from above, the contact says little about the axis, and the nearer axis
         # would read the foot's band as a wall).
-        if _plateau_start(fine_heights, profile, _cone_slope(sil))[0] > 1:
+        if _plateau_start(fine_heights, profile, slope)[0] > 1:
             axis_xy, profile = fine_profile(max(0.0, near - FOOT_INSET))
-        return self._solid(sil, axis_xy, fine_heights, profile)
+        return self._solid(sil, axis_xy, fine_heights, profile, slope)
 
     @staticmethod
     def _front_contact(sil: _Silhouette) -> np.ndarray:
@@ -268,8 +269,9 @@ class LatheModel(ViewpointModel):
         return float(np.clip(height, 0.2 * max_radius, 6.0 * max_radius))
 
     @staticmethod
-    def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray) -> trimesh.Trimesh:
-        top, lid = _flat_top(heights, profile, _cone_slope(sil))
+    def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray,
+               slope: float) -> trimesh.Trimesh:
+        top, lid = _flat_top(heights, profile, slope)
         radius = np.maximum(profile[: top + 1], 0.02 * profile.max())
         under_r, under_z = _underside(heights[: top + 1], radius)
         wall = [[radius[top], lid]] if lid > heights[top] + 1e-9 else np.zeros((0, 2))
