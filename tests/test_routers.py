@@ -263,7 +263,7 @@ def test_make_router_defaults_and_overrides():
     assert make_router("scout-nodc").params["epochs"] == 25
     assert metric_defaults("knn", "iou") == {}
     assert make_router("always:model2").params["model"] == "model2"
-    with pytest.raises(InvalidInputError, match="no hyper-parameters"):
+    with pytest.raises(InvalidInputError, match=r"no settings \['alpah'\].*alpha \(float"):
         make_router("lr", alpah=3)
     with pytest.raises(UnknownRouterError, match="known"):
         make_router("gpt-router")

@@ -19,6 +19,7 @@ import numpy as np
 
 from scout.errors import ArtifactError, InvalidInputError, ScoutError
 from scout.ids import check_model_name
+from scout.routing.settings import Setting, check_params
 from scout.routing.view_invariant import (
     FixedScore,
     ViewInvariantScore,
@@ -29,6 +30,11 @@ from scout.routing.view_invariant import (
 VIEWPOINT_DEPENDENT = "viewpoint_dependent"
 VIEW_INVARIANT = "view_invariant"
 KINDS = (VIEWPOINT_DEPENDENT, VIEW_INVARIANT)
+
+
+VIEW_INVARIANT_SETTING = Setting(
+    "view_invariant", "scorer", "mean", "score of view-invariant columns: training mean, perfect, ridge or kNN on "
+    "per-object features, or a fixed raw value")
 
 
 class UnsupportedCostError(InvalidInputError):
@@ -132,27 +138,33 @@ class Router(ABC):
 
     name: ClassVar[str]
     version: ClassVar[str]
-    defaults: ClassVar[dict[str, Any]] = {}
+    settings: ClassVar[tuple[Setting, ...]] = ()  # the router's tunables; see scout/routing/settings.py
     cost_aware: ClassVar[bool] = True  # False: ranks models only (costs must be 0 or +inf)
     couples_view_invariant: ClassVar[bool] = False  # True: the learned part covers every column
 
     def __init__(self, **params: Any) -> None:
-        allowed = self.all_defaults()
-        unknown = sorted(set(params) - set(allowed))
-        if unknown:
-            raise InvalidInputError(f"router {self.name!r} has no hyper-parameters {unknown}; "
-                                    f"valid ones are {sorted(allowed)}")
-        self.params: dict[str, Any] = {**allowed, **params}
+        self.params: dict[str, Any] = check_params(self.name, self.declared_settings(), params)
+        self.origin: dict[str, Any] = {}  # how the settings were chosen (metric, profile, overrides): make_router
         self.columns: tuple[Column, ...] = ()
         self.higher_is_better: bool | None = None
         self.n_features: int | None = None
         self._scorers: dict[str, ViewInvariantScore] = {}
 
     @classmethod
+    def declared_settings(cls) -> tuple[Setting, ...]:
+        """The router's settings, plus the view-invariant scorer when it is decoupled."""
+        return cls.settings + (() if cls.couples_view_invariant else (VIEW_INVARIANT_SETTING,))
+
+    @classmethod
     def all_defaults(cls) -> dict[str, Any]:
-        """The router's hyper-parameters with their defaults (plus the view-invariant scorer if decoupled)."""
-        extra = {} if cls.couples_view_invariant else {"view_invariant": "mean"}
-        return {**cls.defaults, **extra}
+        """Every setting with its declared default."""
+        return {s.name: s.default for s in cls.declared_settings()}
+
+    def settings_record(self) -> dict[str, Any]:
+        """The settings used, for a run row and the artifact: every value, and the metric/profile/overrides behind them."""
+        return {"router": self.name, "version": self.version, "values": dict(self.params),
+                "metric": self.origin.get("metric"), "profile": self.origin.get("profile"),
+                "overrides": dict(self.origin.get("overrides", {}))}
 
     # ----------------------------------------------------------------------------------- subclass hooks
     @abstractmethod
@@ -308,7 +320,7 @@ class Router(ABC):
             "router": self.name, "version": self.version, "params": self.params,
             "columns": [{"name": c.name, "kind": c.kind} for c in self.columns],
             "higher_is_better": self.higher_is_better, "n_features": self.n_features,
-            "learned": learned_params, "view_invariant": [],
+            "learned": learned_params, "view_invariant": [], "origin": self.origin,
         }
         arrays = {f"learned.{key}": np.ascontiguousarray(val) for key, val in learned_arrays.items()}
         for i, (col_name, scorer) in enumerate(self._scorers.items()):
@@ -326,6 +338,7 @@ class Router(ABC):
                                     f"but this is {cls.name!r} version {cls.version!r}; retrain or use the matching "
                                     "scout version")
             router = cls(**params["params"])
+            router.origin = dict(params.get("origin", {}))
             router.columns = tuple(Column(c["name"], c["kind"]) for c in params["columns"])
             router.higher_is_better = bool(params["higher_is_better"])
             router.n_features = int(params["n_features"])

@@ -1,10 +1,11 @@
-"""Per-metric hyper-parameters of the softmax routers (paper Table 6; REFERENCE.md §9b ``utils/config.py``).
+"""Per-metric settings of the softmax routers and the paper's named profiles (paper Table 6; REFERENCE.md §9b
+``utils/config.py``).
 
-Only the temperature T and the smoothing weight beta change with the metric; every other
-hyper-parameter is the router's class default. DCD has two settings: the GSO one (T = 1.0,
-beta = 0.7) and the BigBIRD + YCB one (T = 0.5, beta = 0.5), chosen with ``profile``. The other
-metrics were tuned on BigBIRD + YCB only. A metric not listed here gets the class defaults
-(T = 1.0, beta = 0.7, the reference scripts' argparse defaults): pass T and beta explicitly for it.
+Only the temperature T and the smoothing weight beta change with the metric; every other setting is
+the router's declared default (ridge alpha 1e3, kNN k 40, LR alpha 1e4 throughout the paper). Without a
+profile, DCD gets the GSO values (T = 1.0, beta = 0.7) and the other metrics their BigBIRD + YCB values.
+Profiles: ``paper-gso`` (DCD on GSO), ``paper-ycb-<metric>`` (BigBIRD + YCB, one per metric) and
+``paper-ycb`` (the latter for the run's metric); ``gso`` and ``ycb`` are their short names.
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ from typing import Any
 from scout.errors import InvalidInputError
 
 SOFTMAX_ROUTERS = frozenset({"scout", "scout-nodc", "zooter"})
-PROFILES = ("gso", "ycb")
 
-# metric -> (T, beta); "dcd" is resolved through the profile.
-_METRIC_T_BETA: dict[str, tuple[float, float]] = {
+_GSO_T_BETA = (1.0, 0.7)
+# BigBIRD + YCB: metric -> (T, beta), the appendix's temperature table with beta = 0.5.
+_YCB_T_BETA: dict[str, tuple[float, float]] = {
+    "dcd": (0.5, 0.5),
     "cd_l2": (0.1, 0.5),
     "cd_l1": (0.2, 0.5),
     "iou": (2.0, 0.5),
@@ -25,21 +27,47 @@ _METRIC_T_BETA: dict[str, tuple[float, float]] = {
     "eval3d_geo_gt": (0.1, 0.5),
     "eval3d_struct_gt": (0.2, 0.5),
 }
-_DCD_T_BETA = {"gso": (1.0, 0.7), "ycb": (0.5, 0.5)}
+KNOWN_METRICS = tuple(_YCB_T_BETA)
+_ALIASES = {"gso": "paper-gso", "ycb": "paper-ycb"}
+PROFILES = ("paper-gso", "paper-ycb", *(f"paper-ycb-{m}" for m in KNOWN_METRICS), *_ALIASES)
 
-KNOWN_METRICS = ("dcd", *_METRIC_T_BETA)
+
+class UnknownProfileError(InvalidInputError):
+    """A profile name that does not exist, or one tuned for another metric than the run's."""
+
+
+def _profile_t_beta(profile: str, metric: str | None) -> tuple[float, float]:
+    """(T, beta) of a named profile for ``metric``; a profile tuned for another metric is refused."""
+    name = _ALIASES.get(profile, profile)
+    if name == "paper-gso":
+        if metric not in (None, "dcd"):
+            raise UnknownProfileError(f"profile {profile!r} is the paper's GSO setting, tuned for dcd only; the run's "
+                                      f"metric is {metric!r}: use paper-ycb-{metric} or set scout.T / scout.beta")
+        return _GSO_T_BETA
+    if name == "paper-ycb":
+        if metric not in _YCB_T_BETA:
+            raise UnknownProfileError(f"profile {profile!r} picks T and beta by metric, and metric {metric!r} has "
+                                      f"none; known metrics: {list(KNOWN_METRICS)}")
+        return _YCB_T_BETA[metric]
+    tuned = name.removeprefix("paper-ycb-")
+    if name.startswith("paper-ycb-") and tuned in _YCB_T_BETA:
+        if metric is not None and metric != tuned:
+            raise UnknownProfileError(f"profile {profile!r} is tuned for metric {tuned!r}, but the run's metric is "
+                                      f"{metric!r}; use paper-ycb-{metric} or set scout.T / scout.beta explicitly")
+        return _YCB_T_BETA[tuned]
+    raise UnknownProfileError(f"unknown profile {profile!r}; profiles: {list(PROFILES)}")
 
 
 def metric_defaults(router: str, metric: str | None, profile: str | None = None) -> dict[str, Any]:
-    """The metric-specific hyper-parameters of ``router`` ({} for routers that have none)."""
-    if profile is not None and profile not in PROFILES:
-        raise InvalidInputError(f"profile must be one of {PROFILES}, got {profile!r}")
-    if router not in SOFTMAX_ROUTERS or metric is None:
-        return {}
-    if metric == "dcd":
-        T, beta = _DCD_T_BETA[profile or "gso"]
-    elif metric in _METRIC_T_BETA:
-        T, beta = _METRIC_T_BETA[metric]
+    """The metric- or profile-specific settings of ``router`` ({} for routers that have none)."""
+    if profile is not None:
+        t_beta = _profile_t_beta(profile, metric)
+    elif metric == "dcd":
+        t_beta = _GSO_T_BETA
+    elif metric in _YCB_T_BETA:
+        t_beta = _YCB_T_BETA[metric]
     else:
         return {}
-    return {"T": T, "beta": beta}
+    if router not in SOFTMAX_ROUTERS:
+        return {}
+    return {"T": t_beta[0], "beta": t_beta[1]}

@@ -23,6 +23,7 @@ from scout.routing.learners.networks import (
     fit_mlp, forward_numpy, kl_to_soft_labels, module_arrays, net_seed, rebuild_mlp,
 )
 from scout.routing.learners.tag_smoothing import log_softmax, soft_labels
+from scout.routing.settings import softmax_settings
 
 
 class ScoutNoDecoupleRouter(Router):
@@ -31,11 +32,7 @@ class ScoutNoDecoupleRouter(Router):
     name = "scout-nodc"
     version = "1"
     couples_view_invariant = True
-    defaults = {
-        "T": 1.0, "beta": 0.7, "smoothing": True,
-        "lr": 1e-4, "weight_decay": 1e-4, "batch_size": 128, "epochs": 25, "hidden": 128, "dropout": 0.2,
-        "init_seed": None, "dropout_all_epochs": False,
-    }
+    settings = softmax_settings(epochs=25)
 
     def _fit_learned(self, data: FitData) -> None:
         beta = float(self.params["beta"]) if self.params["smoothing"] else 1.0

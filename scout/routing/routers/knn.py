@@ -9,6 +9,7 @@ import numpy as np
 from scout.routing.base import FitData, Router, take
 from scout.routing.learners.nearest import knn_mean, sq_norms
 from scout.routing.learners.tag_smoothing import smooth_by_category
+from scout.routing.settings import float_setting, int_setting
 
 
 class KNNRouter(Router):
@@ -16,7 +17,9 @@ class KNNRouter(Router):
 
     name = "knn"
     version = "1"
-    defaults = {"k": 40, "beta": 1.0}  # beta < 1 blends targets toward category means (paper Table 9 ablation)
+    settings = (int_setting("k", 40, "neighbours averaged", low=1),
+                float_setting("beta", 1.0, "tag smoothing of the targets (1 = none; the paper's Table 9 ablation)",
+                              low=0, high=1))
 
     def _fit_learned(self, data: FitData) -> None:
         self._train_X = data.X

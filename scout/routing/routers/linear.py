@@ -9,6 +9,7 @@ import numpy as np
 from scout.routing.base import FitData, Router, take
 from scout.routing.learners.ridge import fit_ridge, ridge_predict
 from scout.routing.learners.tag_smoothing import smooth_by_category
+from scout.routing.settings import float_setting
 
 
 class LinearRouter(Router):
@@ -16,7 +17,9 @@ class LinearRouter(Router):
 
     name = "lr"
     version = "1"
-    defaults = {"alpha": 1e4, "beta": 1.0}  # beta < 1 blends targets toward category means (paper Table 9 ablation)
+    settings = (float_setting("alpha", 1e4, "ridge regularisation", low=0),
+                float_setting("beta", 1.0, "tag smoothing of the targets (1 = none; the paper's Table 9 ablation)",
+                              low=0, high=1))
 
     def _fit_learned(self, data: FitData) -> None:
         targets = smooth_by_category(data.S, data.categories, float(self.params["beta"]))

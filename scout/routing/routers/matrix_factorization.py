@@ -23,6 +23,7 @@ from torch import nn
 
 from scout.routing.base import FitData, Router
 from scout.routing.learners.networks import FUSED, load_module_arrays, module_arrays, net_seed, seeded_torch
+from scout.routing.settings import int_setting, network_settings
 
 
 class BilinearScorer(nn.Module):
@@ -51,8 +52,8 @@ class MatrixFactorizationRouter(Router):
 
     name = "mf"
     version = "1"
-    defaults = {"lr": 5e-4, "weight_decay": 1e-4, "batch_size": 128, "epochs": 10, "embed_dim": 32,
-                "init_seed": None}
+    settings = network_settings(lr=5e-4, epochs=10, dropout=False) + (
+        int_setting("embed_dim", 32, "dimension of the image projection and model embeddings", low=1),)
 
     def _fit_learned(self, data: FitData) -> None:
         n, m = data.S.shape

@@ -9,6 +9,7 @@ from torch import nn
 
 from scout.routing.base import FitData, Router
 from scout.routing.learners.networks import fit_mlp, forward_numpy, module_arrays, net_seed, rebuild_mlp
+from scout.routing.settings import network_settings
 
 
 class MLPRouter(Router):
@@ -16,8 +17,7 @@ class MLPRouter(Router):
 
     name = "mlp"
     version = "1"
-    defaults = {"lr": 5e-4, "weight_decay": 1e-4, "batch_size": 128, "epochs": 10, "hidden": 128, "dropout": 0.2,
-                "init_seed": None, "dropout_all_epochs": False}
+    settings = network_settings(lr=5e-4, epochs=10)
 
     def _fit_learned(self, data: FitData) -> None:
         self._m, self._sign = data.S.shape[1], data.sign

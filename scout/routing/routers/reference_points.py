@@ -14,6 +14,7 @@ import numpy as np
 
 from scout.errors import InvalidInputError, ScoutError
 from scout.routing.base import FitData, Router, check_costs, select_by_utility, take, to_utility
+from scout.routing.settings import Setting
 
 
 class MeanRouter(Router):
@@ -41,7 +42,8 @@ class AlwaysRouter(Router):
     name = "always"
     version = "1"
     couples_view_invariant = True  # it scores every column itself: 0 for its model, -inf for the others
-    defaults = {"model": None}
+    settings = (Setting("model", "text", None, "the column to always choose: a model name or a column index",
+                        optional=True),)
 
     def _needs_dependent_columns(self) -> bool:
         return False

@@ -28,6 +28,7 @@ from torch import nn
 from scout.routing.base import VIEW_INVARIANT, FitData, Router, UnsupportedCostError
 from scout.routing.learners.kmeans import kmeans_labels
 from scout.routing.learners.networks import FUSED, load_module_arrays, mlp, module_arrays, net_seed, seeded_torch
+from scout.routing.settings import bool_setting, float_setting, int_setting
 
 
 def cosine_matrix(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -90,12 +91,26 @@ class RouterDCRouter(Router):
     version = "1"
     cost_aware = False
     couples_view_invariant = True  # it has no way to score a view-invariant method: those are -inf
-    defaults = {
-        "T": 0.1, "score_temperature": 0.1, "lr": 1e-4, "weight_decay": 1e-4, "steps": 1000, "batch_size": 128,
-        "top_k": 2, "last_k": 1, "H": 3, "cluster_loss_weight": 1.0, "n_clusters": 5,
-        "hidden": 128, "state_dim": 128, "dropout": 0.2, "embedding_std": 0.78,
-        "init_seed": None, "reshuffle_each_pass": False,
-    }
+    settings = (
+        float_setting("T", 0.1, "temperature of the cosine logits", low=0, low_open=True),
+        float_setting("score_temperature", 0.1, "training targets are exp(u / score_temperature)", low=0,
+                      low_open=True),
+        float_setting("lr", 1e-4, "AdamW learning rate", low=0, low_open=True),
+        float_setting("weight_decay", 1e-4, "AdamW weight decay", low=0),
+        int_setting("steps", 1000, "optimiser steps", low=1),
+        int_setting("batch_size", 128, "mini-batch size", low=1),
+        int_setting("top_k", 2, "positives of the sample-LLM loss", low=1),
+        int_setting("last_k", 1, "negatives of the sample-LLM loss", low=1),
+        int_setting("H", 3, "other-cluster negatives of the cluster loss", low=1),
+        float_setting("cluster_loss_weight", 1.0, "weight of the cluster contrastive loss", low=0),
+        int_setting("n_clusters", 5, "KMeans clusters of the training features", low=1),
+        int_setting("hidden", 128, "backbone hidden units", low=1),
+        int_setting("state_dim", 128, "backbone output and model-embedding dimension", low=1),
+        float_setting("dropout", 0.2, "dropout probability", low=0, high=1, high_open=True),
+        float_setting("embedding_std", 0.78, "std of the model embeddings' initialisation", low=0, low_open=True),
+        int_setting("init_seed", None, "fixed network seed (none: the fit seed)", low=0, optional=True),
+        bool_setting("reshuffle_each_pass", False, "draw a new batch order each pass (the reference repeats one)"),
+    )
 
     def check_supported_costs(self, costs: np.ndarray) -> None:
         super().check_supported_costs(costs)

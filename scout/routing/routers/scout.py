@@ -27,6 +27,7 @@ from scout.routing.learners.networks import (
 )
 from scout.routing.learners.ridge import fit_ridge, ridge_predict
 from scout.routing.learners.tag_smoothing import log_softmax, soft_labels
+from scout.routing.settings import Setting, choice_setting, float_setting, int_setting, softmax_settings
 
 Z_MODES = ("weighted", "true", "equal", "onehot")
 _WEIGHT_EPS = 1e-8  # both 1e-8 guards of predict_normalization_constants_with_preds
@@ -69,12 +70,13 @@ class ScoutRouter(Router):
 
     name = "scout"
     version = "1"
-    defaults = {
-        "T": 1.0, "beta": 0.7, "smoothing": True,
-        "lr": 1e-4, "weight_decay": 1e-4, "batch_size": 128, "epochs": 10, "hidden": 128, "dropout": 0.2,
-        "alpha": 1e3, "cv_folds": 5, "z_mode": "weighted", "z_clip": [1e-8, 1e8],
-        "init_seed": None, "dropout_all_epochs": False,
-    }
+    settings = softmax_settings(epochs=10) + (
+        float_setting("alpha", 1e3, "ridge regularisation of z-hat", low=0),
+        int_setting("cv_folds", 5, "folds over training objects that estimate the proxy weights", low=2),
+        choice_setting("z_mode", "weighted", Z_MODES, "z-hat target: weighted proxies (the paper), the true z, "
+                       "equal weights or the one-hot best-weighted proxy (the appendix's ablation)"),
+        Setting("z_clip", "pair", [1e-8, 1e8], "z-hat is clipped to [low, high]"),
+    )
 
     def _beta(self) -> float:
         return float(self.params["beta"]) if self.params["smoothing"] else 1.0

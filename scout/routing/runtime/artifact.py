@@ -1,9 +1,9 @@
 """Trained-router artifacts: a directory with ``router.json`` and ``arrays.safetensors``; loading never unpickles.
 
-router.json holds the schema tag, the router name, version and hyper-parameters, the model list
-(name, kind, costs) in column order, the score direction and metric, the feature extractor
-(name, version, dim), the training-data fingerprint, the scout version, the router's JSON state and
-the sha256 of the arrays file. A hash mismatch (tampered), an unknown schema or router, a version
+router.json holds the schema tag, the router name, version and settings (every value, and the metric,
+profile and overrides they came from), the model list (name, kind, costs) in column order, the score
+direction and metric, the feature extractor (name, version, dim), the training-data fingerprint, the
+scout version, the router's JSON state and the sha256 of the arrays file. A hash mismatch (tampered), an unknown schema or router, a version
 mismatch or missing arrays (foreign) raise ArtifactError. Writes go to a temporary directory that
 is fsynced and renamed into place, so a crash never leaves a half-written artifact under the name.
 """
@@ -55,6 +55,11 @@ class LoadedRouter:
     meta: ArtifactMeta
     path: Path
 
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The settings the router was trained with (values, metric, profile, overrides), for a run row."""
+        return self.router.settings_record()
+
 
 def data_fingerprint(*arrays: np.ndarray) -> str:
     """sha256 over the shapes, dtypes and bytes of the training arrays (features, scores, object ids...)."""
@@ -74,7 +79,8 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
     save_file({key: np.ascontiguousarray(val) for key, val in arrays.items()}, str(arrays_path))
     document = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "scout_version": scout.__version__,
-        "router": {"name": router.name, "version": router.version, "params": router.params},
+        "router": {"name": router.name, "version": router.version, "params": router.params,
+                   "settings": router.settings_record()},
         "models": [{"name": c.name, "kind": c.kind, "costs": meta.model_costs.get(c.name, {})}
                    for c in router.columns],
         "higher_is_better": router.higher_is_better,
