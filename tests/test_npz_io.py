@@ -8,7 +8,7 @@ from scout.errors import InvalidInputError
 from scout.ids import object_id, recon_id, view_id
 from scout.metrics.registry import get_metric
 from warehouse import Warehouse
-from warehouse.matrix import load_training_data
+from warehouse.matrix import available_extractors, load_training_data, resolve_extractor
 from warehouse.npz.format import MODEL_NAMES, NpzFormatError
 from warehouse.npz.io import IMPORT_METRICS, export_npz, import_npz, imported_rows
 
@@ -217,3 +217,34 @@ def test_export_of_pipeline_data_and_reimport(tmp_path, data_dir):
     back = export_npz(fresh, tmp_path / "again.npz", "again", "dcd")
     with np.load(back) as a, np.load(out) as b:
         assert all(np.array_equal(a[k], b[k]) and a[k].dtype == b[k].dtype for k in b.files)
+
+
+def test_an_object_listed_twice_keeps_its_last_category_with_a_warning(tmp_path, data_dir):
+    """The release's GSO file lists one object twice; the release's dict(zip(...)) keeps the last row."""
+    cats = tmp_path / "model_categories_real_gso.csv"
+    cats.write_text("Model Name,Category\n000_thing,Toy\n001_thing,Tool\n002_thing,Box\n000_thing,Kitchenware\n")
+    wh = Warehouse(data_dir)
+    summary = import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays()), "rel", "dcd", cats)
+    (warning,) = summary["warnings"]
+    assert "'000_thing' is listed 2 times (rows 0 and 3" in warning and "'Toy' and 'Kitchenware'" in warning
+    assert "keeping the last, 'Kitchenware'" in warning
+    assert dict(wh.rows("SELECT name, category FROM objects WHERE dataset = 'rel'"))["000_thing"] == "Kitchenware"
+
+
+def test_imported_datasets_default_to_their_own_extractor_and_errors_name_the_extractors(tmp_path, data_dir):
+    wh = Warehouse(data_dir)
+    summary = import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays()), "rel", "dcd")
+    assert resolve_extractor(wh, None, "rel") == ("imported:rel", summary["extractor_version"])
+    assert resolve_extractor(wh, "imported:rel", None) == ("imported:rel", summary["extractor_version"])
+    name, version = resolve_extractor(wh, "handcrafted", "rel")  # the registered extractor, which rel lacks
+    with pytest.raises(InvalidInputError, match=r"no view has both handcrafted features .* has features of "
+                                                r"imported:rel \(version [0-9a-f]{16}, 18 views of rel\)"):
+        load_training_data(wh, "dcd", name, version, dataset="rel")
+    assert available_extractors(wh, "rel") == [{"dataset": "rel", "extractor": "imported:rel",
+                                                "extractor_version": summary["extractor_version"], "views": 18}]
+    add_pipeline_dataset(wh)
+    assert resolve_extractor(wh, None, "pipe") == ("handcrafted", "h1")
+    with pytest.raises(InvalidInputError, match="share no feature extractor"):
+        resolve_extractor(wh, None, ["rel", "pipe"])
+    both = load_training_data(wh, "dcd", "handcrafted", "h1", dataset=["pipe"])
+    assert both.datasets.tolist() == ["pipe"] * 6

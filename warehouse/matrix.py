@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,18 +32,25 @@ class ScoreMatrix:
     higher_is_better: bool
     extractor: str
     extractor_version: str
+    datasets: np.ndarray | None = None  # each view's dataset (the cross-dataset split needs it)
+
+
+def _dataset_list(dataset: str | Sequence[str] | None) -> list[str] | None:
+    return None if dataset is None else [dataset] if isinstance(dataset, str) else list(dataset)
 
 
 def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_version: str,
-                       dataset: str | None = None, models: list[str] | None = None) -> ScoreMatrix:
-    """Pivot ``score_long`` for ``metric``; views lacking a model's score or the features are left out."""
+                       dataset: str | Sequence[str] | None = None, models: list[str] | None = None) -> ScoreMatrix:
+    """Pivot ``score_long`` for ``metric`` over one dataset, several, or all (None); views lacking a model's score
+    or the features are left out."""
+    datasets = _dataset_list(dataset)
     long = wh.query("""
         SELECT s.view_id, s.object_name, s.category, s.elevation, s.lighting, s.model, s.kind, s.value,
-               s.failed, s.direction
-        FROM score_long s WHERE s.metric = ? AND (? IS NULL OR s.dataset = ?)
-        ORDER BY s.view_id, s.kind DESC, s.model""", [metric, dataset, dataset]).to_pydict()
+               s.failed, s.direction, s.dataset
+        FROM score_long s WHERE s.metric = ? AND (? IS NULL OR list_contains(?, s.dataset))
+        ORDER BY s.view_id, s.kind DESC, s.model""", [metric, datasets, datasets]).to_pydict()
     if not long["view_id"]:
-        raise InvalidInputError(f"no scores for metric {metric!r}{f' in dataset {dataset!r}' if dataset else ''};"
+        raise InvalidInputError(f"no scores for metric {metric!r}{f' in datasets {datasets}' if datasets else ''};"
                                 " run `scout score` (or import data) first")
     kind_of = dict(zip(long["model"], long["kind"]))
     names = models or sorted(kind_of, key=lambda m: (kind_of[m] != "viewpoint_dependent", m))
@@ -55,15 +63,16 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
         if long["model"][i] not in col:
             continue
         row = rows.setdefault(vid, {"meta": (long["object_name"][i], long["category"][i], long["elevation"][i],
-                                             long["lighting"][i]), "S": {}, "F": {}})
+                                             long["lighting"][i], long["dataset"][i]), "S": {}, "F": {}})
         row["S"][long["model"][i]] = long["value"][i]
         row["F"][long["model"][i]] = long["failed"][i]
     feats = dict(wh.rows("SELECT view_id, vector FROM features WHERE extractor = ? AND extractor_version = ?",
                          [extractor, extractor_version]))
     keep = [v for v, r in rows.items() if len(r["S"]) == len(names) and v in feats]
     if not keep:
-        raise InvalidInputError(f"no view has both {extractor} features and {metric} scores for all of {names};"
-                                " run `scout features` and `scout score`")
+        raise DatasetFeaturesError(
+            f"no view has both {extractor} features (version {extractor_version}) and {metric} scores for all of "
+            f"{names}; {features_on_offer(wh, datasets)}")
     directions = set(long["direction"])
     return ScoreMatrix(
         X=np.asarray([feats[v] for v in keep], dtype=np.float32),
@@ -74,29 +83,70 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
         elevations=np.asarray([np.nan if rows[v]["meta"][2] is None else rows[v]["meta"][2] for v in keep]),
         lightings=np.asarray([rows[v]["meta"][3] for v in keep]),
         models=list(names), kinds=[kind_of[m] for m in names], higher_is_better=directions == {"higher"},
-        extractor=extractor, extractor_version=extractor_version)
+        extractor=extractor, extractor_version=extractor_version,
+        datasets=np.asarray([rows[v]["meta"][4] for v in keep]))
 
 
-def dataset_extractor(wh: Warehouse, dataset: str, extractor: str | None = None) -> tuple[str, str]:
-    """(extractor, version) of the dataset's features: the named extractor (or its only one), latest version."""
-    found = wh.rows("""
-        SELECT f.extractor, f.extractor_version, max(f.created_at) AS latest, count(*) AS n
+def available_extractors(wh: Warehouse, dataset: str | Sequence[str] | None = None) -> list[dict]:
+    """The features stored for the dataset(s): one entry per (dataset, extractor, version) with its view count,
+    newest first."""
+    datasets = _dataset_list(dataset)
+    rows = wh.rows("""
+        SELECT o.dataset, f.extractor, f.extractor_version, count(*) AS views, max(f.created_at) AS latest
         FROM features f JOIN views v USING (view_id) JOIN objects o USING (object_id)
-        WHERE o.dataset = ? AND (? IS NULL OR f.extractor = ?)
-        GROUP BY ALL ORDER BY latest DESC, n DESC, f.extractor_version""", [dataset, extractor, extractor])
+        WHERE ? IS NULL OR list_contains(?, o.dataset)
+        GROUP BY ALL ORDER BY o.dataset, latest DESC, views DESC, f.extractor, f.extractor_version""",
+                   [datasets, datasets])
+    return [{"dataset": d, "extractor": e, "extractor_version": v, "views": n} for d, e, v, n, _ in rows]
+
+
+def features_on_offer(wh: Warehouse, dataset: str | Sequence[str] | None) -> str:
+    """A sentence for error messages: which extractors the dataset(s) have, and what to pass or run."""
+    found = available_extractors(wh, dataset)
+    where = "the warehouse" if dataset is None else f"dataset(s) {_dataset_list(dataset)}"
     if not found:
-        raise DatasetFeaturesError(f"dataset {dataset!r} has no {extractor or 'image'} features; run "
-                                   f"`scout features`{f' --extractor {extractor}' if extractor else ''} first")
-    names = sorted({r[0] for r in found})
+        return f"{where} has no features at all: run `scout features` first"
+    listed = ", ".join(f"{f['extractor']} (version {f['extractor_version']}, {f['views']} views of "
+                       f"{f['dataset']})" for f in found)
+    return f"{where} has features of {listed}: pass one with --extractor, or run `scout features`"
+
+
+def dataset_extractor(wh: Warehouse, dataset: str | Sequence[str], extractor: str | None = None) -> tuple[str, str]:
+    """(extractor, version) of the dataset's features: the named extractor (or its only one), latest version.
+
+    For several datasets (a cross-dataset run) the extractor and version must be common to all of them.
+    """
+    datasets = _dataset_list(dataset)
+    found = [f for f in available_extractors(wh, datasets) if extractor is None or f["extractor"] == extractor]
+    have = {d: [(f["extractor"], f["extractor_version"]) for f in found if f["dataset"] == d] for d in datasets}
+    missing = [d for d, fs in have.items() if not fs]
+    if missing:
+        raise DatasetFeaturesError(f"dataset(s) {missing} have no {extractor or 'image'} features; "
+                                   f"{features_on_offer(wh, datasets)}")
+    common = set.intersection(*(set(fs) for fs in have.values()))
+    names = sorted({e for e, _ in common})
+    if not names:
+        raise DatasetFeaturesError(f"datasets {datasets} share no feature extractor and version; "
+                                   f"{features_on_offer(wh, datasets)}")
     if len(names) > 1:
-        raise DatasetFeaturesError(f"dataset {dataset!r} has features of several extractors {names}; pick one "
+        raise DatasetFeaturesError(f"dataset(s) {datasets} have features of several extractors {names}; pick one "
                                    f"with --extractor")
-    return found[0][0], found[0][1]
+    first = have[datasets[0]]  # newest first
+    return next(fv for fv in first if fv in common)
 
 
-def resolve_extractor(wh: Warehouse, extractor: str, dataset: str | None) -> tuple[str, str]:
-    """(name, version) of the features to train on: the registered extractor's current version, or for an
-    imported dataset (``imported:<name>``) the version stored with its features."""
+def resolve_extractor(wh: Warehouse, extractor: str | None, dataset: str | Sequence[str] | None) -> tuple[str, str]:
+    """(name, version) of the features to train on.
+
+    ``extractor`` None (the commands' default): the dataset's own extractor when it has exactly one (an
+    imported dataset's ``imported:<name>``), or ``handcrafted`` without a dataset. An ``imported:<name>``
+    extractor gives the version stored with its features; a registered one its current version.
+    """
+    if extractor is None:
+        if dataset is None:
+            extractor = "handcrafted"
+        else:
+            return dataset_extractor(wh, dataset)
     if extractor.startswith("imported:"):
         return dataset_extractor(wh, dataset or extractor.split(":", 1)[1], extractor)
     from scout.features.registry import get_extractor

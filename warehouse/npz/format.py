@@ -61,8 +61,8 @@ def _names_column(metadata: np.ndarray) -> np.ndarray:
     return metadata if metadata.ndim == 1 else metadata[:, 0]
 
 
-def read_categories(categories_csv: str | Path) -> dict[str, str]:
-    """`Model Name` → `Category` from a released categories CSV (names with or without lighting suffix)."""
+def read_category_rows(categories_csv: str | Path) -> list[tuple[int, str, str]]:
+    """(data row, `Model Name`, `Category`) of a released categories CSV, rows numbered from 0 as pandas does."""
     path = Path(categories_csv)
     if not path.is_file():
         raise MissingResourceError(f"categories CSV {path} not found; pass the data's model_categories CSV")
@@ -71,7 +71,13 @@ def read_categories(categories_csv: str | Path) -> dict[str, str]:
         if reader.fieldnames is None or not {"Model Name", "Category"} <= set(reader.fieldnames):
             raise NpzFormatError(f"{path}: needs 'Model Name' and 'Category' columns (found {reader.fieldnames}); "
                                  f"use the released 'Model Name,Category' CSV")
-        return {row["Model Name"]: row["Category"] for row in reader}
+        return [(i, row["Model Name"], row["Category"]) for i, row in enumerate(reader)]
+
+
+def read_categories(categories_csv: str | Path) -> dict[str, str]:
+    """`Model Name` → `Category` (names with or without lighting suffix); a name listed twice keeps its last row,
+    as the release's dict(zip(names, categories)) does."""
+    return {name: category for _, name, category in read_category_rows(categories_csv)}
 
 
 def row_categories(names: Sequence[str] | np.ndarray, categories: Mapping[str, str]) -> np.ndarray:

@@ -1,7 +1,8 @@
 """Import and export of the released SCOUT `.npz` format (warehouse.npz.format) into and out of the warehouse.
 
 Import validates everything first, then writes dataset NAME (source "npz") in one transaction:
-- one object per object name (lighting suffix stripped): mesh_uri NULL, category from the CSV or "Unknown";
+- one object per object name (lighting suffix stripped): mesh_uri NULL, category from the CSV or "Unknown"
+  (an object listed twice keeps its last row, as the release does, with a warning);
 - one view per row: protocol and renderer "imported", elevation and azimuth NULL (unknown), lighting
   flash2→flash, surround2→surround, realistic→real, no suffix→none (one-to-one, so export restores the
   suffix); its view_id hashes (object, lighting, k), k = the row's rank among its object's rows of that lighting;
@@ -28,7 +29,6 @@ n×6: name+lighting suffix, view_id, category, protocol, elevation, azimuth (deg
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import re
@@ -46,7 +46,7 @@ from scout.metrics.registry import BUILTIN_METRICS, get_metric
 from scout.routing.evaluation.splits import split_lighting
 from warehouse.connect import Warehouse
 from warehouse.matrix import ScoreMatrix, dataset_extractor, load_training_data
-from warehouse.npz.format import NpzFormatError, ScoutNpz, read_scout_npz, write_scout_npz
+from warehouse.npz.format import NpzFormatError, ScoutNpz, read_category_rows, read_scout_npz, write_scout_npz
 from warehouse.views import create_wide_view
 
 IMPORT_METRICS = tuple(m.name for m in BUILTIN_METRICS)
@@ -98,21 +98,27 @@ def _warehouse_models(model_names: tuple[str, ...], source: str) -> list[str]:
     return out
 
 
-def _categories(categories_csv: str | Path, objects: set[str]) -> dict[str, str]:
-    """Object (lighting stripped) -> category from a released `Model Name,Category` CSV."""
-    path = Path(categories_csv)
-    with path.open(newline="") as f:
-        reader = csv.DictReader(f)
-        if "Category" not in (reader.fieldnames or []):
-            raise NpzFormatError(f"{path}: no 'Category' column (found {reader.fieldnames}); use the released "
-                                 f"'Model Name,Category' CSV")
-        found: dict[str, str] = {}
-        for line, row in enumerate(reader, start=2):
-            obj = split_lighting(row["Model Name"])[0]
-            if obj in objects and found.setdefault(obj, row["Category"]) != row["Category"]:
-                raise NpzFormatError(f"{path}:{line}: object {obj!r} is listed as {found[obj]!r} and as "
-                                     f"{row['Category']!r}; give each object one category")
-    return found
+def _categories(categories_csv: str | Path, objects: set[str]) -> tuple[dict[str, str], list[str]]:
+    """Object (lighting stripped) -> category from a released `Model Name,Category` CSV, and warnings.
+
+    An object listed more than once with different categories (the release's GSO file lists
+    Arm_Hammer_Diaper_Pail_Refills_12_Pack_MFWkmoweejt twice) keeps its last row, as the release's
+    dict(zip(...)) does; the warning names the object, the rows and both categories.
+    """
+    found: dict[str, list[tuple[int, str]]] = defaultdict(list)
+    for row, name, category in read_category_rows(categories_csv):
+        obj = split_lighting(name)[0]
+        if obj in objects:
+            found[obj].append((row, category))
+    warnings = []
+    for obj, listed in found.items():
+        if len({c for _, c in listed}) > 1:
+            rows = " and ".join(str(r) for r, _ in listed)
+            cats = " and ".join(repr(c) for _, c in listed)
+            warnings.append(f"{categories_csv}: object {obj!r} is listed {len(listed)} times (rows {rows}, counted "
+                            f"from 0 after the header) as {cats}; keeping the last, {listed[-1][1]!r}, as the "
+                            f"release's dict(zip(...)) does")
+    return {obj: listed[-1][1] for obj, listed in found.items()}, warnings
 
 
 def _check_free(wh: Warehouse, name: str, identity: dict) -> None:
@@ -210,7 +216,8 @@ def import_npz(wh: Warehouse, path: str | Path, name: str, metric: str,
     path = Path(path)
     data = read_scout_npz(path, categories_csv)
     models = _warehouse_models(data.model_names, str(path))
-    categories = _categories(categories_csv, set(data.object_names.tolist())) if categories_csv else {}
+    categories, category_warnings = (_categories(categories_csv, set(data.object_names.tolist()))
+                                     if categories_csv else ({}, []))
     identity = {"metric": metric, "sha256": file_sha256(str(path)),
                 "categories_sha256": file_sha256(str(categories_csv)) if categories_csv else None}
     _check_free(wh, name, identity)
@@ -229,7 +236,7 @@ def import_npz(wh: Warehouse, path: str | Path, name: str, metric: str,
     return {"dataset": name, "metric": metric, "metric_version": RELEASE, "rows": len(data.y),
             "objects": len(set(data.object_names.tolist())), "models": models, "extractor": params["extractor"],
             "extractor_version": params["extractor_version"], "added": added,
-            "warnings": [hidden] if hidden else []}
+            "warnings": category_warnings + ([hidden] if hidden else [])}
 
 
 def _dataset(wh: Warehouse, dataset: str) -> tuple[str, dict]:
