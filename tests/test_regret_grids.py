@@ -9,10 +9,11 @@ from scout.errors import InvalidInputError
 from scout.routing.base import to_utility
 from scout.routing.evaluation.grids import CostGrid, build_grid, grid_c, grid_c0, grid_c_dep
 from scout.routing.evaluation.protocol import evaluate_seed
-from scout.routing.evaluation.regret import grid_regret, regret_at_cost
-from scout.routing.evaluation.scalability import (
-    invariant_scores, many_invariant_regret, summarize_normalized, sweep_hyperparameter,
-)
+from scout.routing.evaluation import regret as regret_module
+from scout.routing.evaluation.data import RoutingData
+from scout.routing.evaluation.experiments.scalability import invariant_scores, scalability_seed, scalability_summary
+from scout.routing.evaluation.experiments.sweeps import SweepSpec, sweep_seed
+from scout.routing.evaluation.regret import grid_choice_shares, grid_regret, regret_at_cost
 
 DEP, INV = "viewpoint_dependent", "view_invariant"
 KINDS5 = [DEP] * 4 + [INV]
@@ -206,22 +207,61 @@ def test_evaluate_seed_oracle_mean_and_scanner():
     assert set(zooter.subspaces) == {"c0"} and not zooter.families and zooter.notes
 
 
-def test_many_invariant_and_hyperparameter_sweep():
+def test_scanner_columns_and_sweeps_with_a_score_echo_router():
     rng = np.random.default_rng(1)
     objects = np.repeat([f"obj{i:03d}" for i in range(30)], 2)
     S = np.abs(rng.normal(0.1, 0.05, size=(len(objects), 4)))
     np.testing.assert_array_equal(invariant_scores(2, 4, False), [[0, 0.25, 0.5, 0.75]] * 2)
     np.testing.assert_array_equal(invariant_scores(1, 2, True), [[1.0, 0.5]])
-    points = many_invariant_regret(S, S, objects, None, [DEP] * 4, False, ScoreFeatureRouter,
-                                   routers=("oracle", "mean"), counts=(0, 3), seeds=(50, 51))
-    assert len(points) == 8
-    by = {(p.router, p.n_invariant, p.seed): p for p in points}
-    assert by[("mean", 0, 50)].regret == by[("mean", 3, 50)].regret == by[("mean", 3, 50)].baseline_regret
-    assert by[("oracle", 3, 51)].regret == 0.0
-    summary = summarize_normalized(points, "n_invariant")
-    assert summary[("mean", 3)].mean == 1.0 and summary[("oracle", 0)].mean == 0.0
+    np.testing.assert_array_equal(invariant_scores(1, 2, False, "perfect"), [[0.0, 0.0]])
+    data = RoutingData(S, S, objects, None, [DEP] * 4, ("a", "b", "c", "d"))
+    points = [p for seed in (50, 51) for p in scalability_seed(data, seed, ScoreFeatureRouter, ("oracle", "mean"),
+                                                              counts=(0, 3))]
+    by = {(p["router"], p["n_invariant"], p["seed"], p["subspace"]): p for p in points}
+    assert by[("mean", 0, 50, "c0")]["regret"] == by[("mean", 3, 50, "c0")]["regret"] == \
+        by[("mean", 3, 50, "c0")]["baseline_regret"]
+    assert by[("oracle", 3, 51, "c0")]["regret"] == 0.0 and by[("oracle", 3, 51, "c")]["regret"] == 0.0
+    assert ("oracle", 0, 51, "c") not in by  # C needs a scanner: it starts at K = 1
+    summary = {(r["router"], r["n_invariant"], r["subspace"]): r for r in scalability_summary(points)}
+    assert summary[("mean", 3, "c0")]["normalized_mean"] == 1.0 and summary[("oracle", 0, "c0")]["regret_mean"] == 0
+    hyper = sweep_seed(data, 50, ScoreFeatureRouter, SweepSpec("oracle", "noise", (0.0, 0.1)))
+    assert [h["value"] for h in hyper] == [0.0, 0.1] and all(h["subspace"] == "c0" for h in hyper)
+    assert hyper[0]["regret"] == 0.0 < hyper[1]["regret"]
 
-    hyper = sweep_hyperparameter(S, S, objects, None, [DEP] * 4, False, ScoreFeatureRouter, "oracle", "noise",
-                                 [0.0, 0.1], seeds=(50,))
-    assert [h.value for h in hyper] == [0.0, 0.1] and all(h.subspace == "c0" for h in hyper)
-    assert hyper[0].regret == 0.0 < hyper[1].regret
+
+def _brute_force_shares(u_hat, grid):
+    costs = np.array(list(itertools.product(*grid.values)))
+    pick = np.argmax(u_hat[None, :, list(grid.columns)] - costs[:, None, :], axis=2)  # N × rows
+    return np.stack([(pick == j).mean(axis=0) for j in range(len(grid.columns))], axis=1)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_choice_shares_equal_enumeration_and_sum_to_one(seed):
+    rng = np.random.default_rng(seed)
+    u_hat = rng.normal(size=(40, 4))
+    u_hat[:5, 1] = u_hat[:5, 0]  # ties between columns
+    grid = CostGrid("t", (0, 1, 3), tuple(np.sort(rng.normal(size=4)) for _ in range(3)))
+    shares = grid_choice_shares(u_hat, grid)
+    np.testing.assert_allclose(shares, _brute_force_shares(u_hat, grid), atol=1e-12)
+    np.testing.assert_allclose(shares.sum(axis=1), 1.0)
+    c0 = grid_choice_shares(u_hat, grid_c0([DEP] * 4))
+    np.testing.assert_array_equal(c0.argmax(axis=1), u_hat.argmax(axis=1))
+
+
+def test_fraction_weights_for_huge_grids_equal_the_exact_counts(monkeypatch):
+    rng = np.random.default_rng(4)
+    u = rng.normal(size=(30, 5))
+    u_hat = u + rng.normal(scale=0.5, size=u.shape)
+    values = [np.sort(rng.normal(size=4)) for _ in range(5)]
+    values[4] = values[3].copy()  # identical grids and equal utilities below give tie groups
+    u[:, 4], u_hat[:, 4] = u[:, 3], u_hat[:, 3]
+    grid = CostGrid("t", tuple(range(5)), tuple(values))
+    exact, exact_shares = grid_regret(u, u_hat, grid), grid_choice_shares(u_hat, grid)
+    monkeypatch.setattr(regret_module, "_EXACT_COUNT_LIMIT", 0.0)  # force the path of grids beyond int64
+    fraction = grid_regret(u, u_hat, grid)
+    assert fraction.router == pytest.approx(exact.router, abs=1e-13)
+    np.testing.assert_allclose(fraction.per_model, exact.per_model, atol=1e-13)
+    np.testing.assert_allclose(grid_choice_shares(u_hat, grid), exact_shares, atol=1e-13)
+    many = CostGrid("many", tuple(range(5)), tuple(np.linspace(0, 1, 10) for _ in range(5)))
+    assert many.size == 10 ** 5
+    assert CostGrid("huge", tuple(range(30)), tuple(np.zeros(10) for _ in range(30))).size == 10 ** 30

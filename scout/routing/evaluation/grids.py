@@ -7,6 +7,7 @@ code (scout-model-routing/scout utils/evaluations.py `_build_percentile_cost_ran
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,7 +30,7 @@ class CostGrid:
     @property
     def size(self) -> int:
         """Number of cost vectors in the product."""
-        return int(np.prod([len(v) for v in self.values]))
+        return math.prod(len(v) for v in self.values)  # Python ints: many-column grids exceed int64
 
 
 def _kind_value(kind: object) -> str:

@@ -4,7 +4,8 @@ One call evaluates one router on one seed's object-disjoint split, exactly as th
 do (REFERENCE.md §9b): true utilities u = S (higher-better) or −S, the router's predicted utilities
 on the test rows, the input-agnostic baseline (train+val column means) on the same split, the C0 / C
 / C_dep grids from test ∪ train+val percentiles, and the latency / memory / latency⊙memory sweeps
-normalised on the test set. Fan-out over seeds and routers is the caller's (a Prefect flow).
+normalised on the test set. fit_split is the shared first half (split, scanner option, fit, predict) that
+the experiments (evaluation/experiments/) build on. Fan-out over seeds and routers is the caller's (a flow).
 """
 
 from __future__ import annotations
@@ -19,16 +20,18 @@ from typing import Any
 import numpy as np
 
 from scout.errors import InvalidInputError
-from scout.routing.base import VIEW_INVARIANT, Router, to_utility
+from scout.routing.base import Router, to_utility
+from scout.routing.evaluation.data import RoutingData
 from scout.routing.evaluation.deferral import (
     FAMILIES, DeferralCurve, deferral_curve, paper_family, sweep_family, utility_bounds,
     zero_router_aiq_routerbench,
 )
 from scout.routing.evaluation.grids import (
-    SUBSPACES, build_grid, check_kinds, dependent_columns, invariant_columns, kind_names,
+    SUBSPACES, CostGrid, build_grid, check_kinds, dependent_columns, invariant_columns,
 )
 from scout.routing.evaluation.regret import grid_regret
-from scout.routing.evaluation.splits import make_split
+from scout.routing.evaluation.scanner_option import MEASURED_MODES, ScannerOption, apply_scanner, parse_scanner
+from scout.routing.evaluation.splits import Split, SplitSpec, make_split, split_label
 
 C0_ONLY_ROUTERS = frozenset({"zooter", "routerdc"})  # fallback when a router has no `cost_aware` flag
 RouterFactory = Callable[..., Router]  # factory(name, **overrides), e.g. partial(make_router, metric="dcd")
@@ -74,11 +77,13 @@ class SeedResult:
     fit_seconds: float
     eval_seconds: float
     notes: tuple[str, ...] = field(default=())
+    scanner: str = "none"  # the view-invariant option's label (scanner_option.py)
+    settings: Mapping[str, Any] = field(default_factory=dict)  # the router's settings values
 
     def evaluation_rows(self) -> list[dict[str, Any]]:
         """Rows for the `evaluations` table, one per subspace and family (the caller adds run_id, dataset, metric)."""
         rows = [{"router": self.router, "seed": self.seed, "subspace": s.subspace, "regret": s.regret, "aiq": None,
-                 "extras": {"baseline_regret": s.baseline_regret, "grid_size": s.grid_size,
+                 "extras": {"baseline_regret": s.baseline_regret, "grid_size": s.grid_size, "scanner": self.scanner,
                             "per_model": {m: _json_float(v) for m, v in s.per_model.items()}}}
                 for s in self.subspaces.values()]
         rows += [{"router": self.router, "seed": self.seed, "subspace": name, "regret": None,
@@ -87,7 +92,7 @@ class SeedResult:
                              "aiq_routerbench": _json_float(f.curve.aiq_routerbench),
                              "zero_router_aiq": _json_float(f.zero_router_aiq),
                              "zero_router_aiq_routerbench": _json_float(f.zero_router_aiq_routerbench),
-                             "norm_lo": f.norm_lo, "norm_hi": f.norm_hi}}
+                             "norm_lo": f.norm_lo, "norm_hi": f.norm_hi, "scanner": self.scanner}}
                  for name, f in self.families.items()]
         return rows
 
@@ -101,27 +106,6 @@ class SeedResult:
 def _json_float(value: float) -> float | None:
     """A float for JSON (None for NaN or inf, which JSON cannot hold)."""
     return float(value) if math.isfinite(value) else None
-
-
-def with_scanner(S: np.ndarray, kinds: Sequence[object], model_names: Sequence[str],
-                 scanner: str | float | None, higher_is_better: bool
-                 ) -> tuple[np.ndarray, tuple[str, ...], tuple[str, ...]]:
-    """Append a fixed view-invariant column: 'perfect' (raw 1 if higher-better else 0, the paper's pass) or a
-    raw score; None leaves the data as it is."""
-    kinds = kind_names(kinds)
-    if scanner is None:
-        return S, kinds, tuple(model_names)
-    if invariant_columns(kinds):
-        raise InvalidInputError("the data already has view-invariant columns; drop the scanner option or "
-                                "remove those columns")
-    if scanner == "perfect":
-        value = 1.0 if higher_is_better else 0.0
-    elif isinstance(scanner, (int, float)) and math.isfinite(scanner):
-        value = float(scanner)
-    else:
-        raise InvalidInputError(f"scanner must be None, 'perfect' or a finite raw score, got {scanner!r}")
-    column = np.full((S.shape[0], 1), value)
-    return np.hstack([S, column]), kinds + (VIEW_INVARIANT,), tuple(model_names) + ("scanner",)
 
 
 def _check_inputs(X: np.ndarray, S: np.ndarray, objects: Sequence[str], categories: Sequence[str] | None,
@@ -150,41 +134,124 @@ def _cost_aware(router: Router, router_name: str) -> bool:
     return bool(getattr(router, "cost_aware", router_name not in C0_ONLY_ROUTERS))
 
 
-def _fit_predict(router_factory: RouterFactory, router_name: str, X: np.ndarray, S: np.ndarray,
-                 objects: np.ndarray, cats: np.ndarray | None, kinds: tuple[str, ...], names: tuple[str, ...],
-                 higher_is_better: bool, seed: int, tv: np.ndarray, te: np.ndarray) -> tuple[Router, np.ndarray]:
-    """Fit a fresh router on the train+val rows and predict the test rows' utilities."""
+def is_decoupled(router: object) -> bool:
+    """Whether the router scores view-invariant columns apart from its learned part (so they can change freely);
+    routers without the flag (test doubles) count as coupled."""
+    return getattr(router, "couples_view_invariant", True) is False
+
+
+def _make_router(router_factory: RouterFactory, router_name: str, option: ScannerOption,
+                 has_invariant: bool) -> tuple[Router, tuple[str, ...]]:
+    """A fresh router; a decoupled one gets the option's view-invariant estimator, a coupled one a note."""
     router = router_factory(router_name)
+    if not has_invariant or option.mode not in MEASURED_MODES:
+        return router, ()
+    if not is_decoupled(router):
+        return router, (f"{router_name} learns or ignores the view-invariant columns itself: scanner "
+                        f"{option.label!r} changes decoupled routers only",)
+    if option.estimator is not None:
+        router = router_factory(router_name, view_invariant=option.estimator)
+    return router, ()
+
+
+@dataclass(frozen=True)
+class SplitFit:
+    """A router fitted on one seed's train+val rows and its predicted utilities of the test rows."""
+
+    router: Router
+    router_name: str
+    seed: int
+    split: Split
+    split_label: str
+    scanner: ScannerOption
+    u: np.ndarray  # true utilities of every row (columns after the scanner option)
+    u_hat: np.ndarray  # predicted utilities of the test rows
+    kinds: tuple[str, ...]
+    names: tuple[str, ...]
+    fit_seconds: float
+    notes: tuple[str, ...] = ()
+
+    @property
+    def cost_aware(self) -> bool:
+        return _cost_aware(self.router, self.router_name)
+
+    @property
+    def u_test(self) -> np.ndarray:
+        return self.u[self.split.test]
+
+    @property
+    def baseline(self) -> np.ndarray:
+        """The input-agnostic router of the same split: train+val column means, on every test row."""
+        return np.tile(self.u[self.split.train_val].mean(axis=0), (len(self.split.test), 1))
+
+    @property
+    def u_all(self) -> np.ndarray:
+        """test ∪ train+val utilities, the reference's rows for the cost percentiles."""
+        return np.concatenate([self.u_test, self.u[self.split.train_val]])
+
+    def grid(self, subspace: str) -> CostGrid:
+        return build_grid(subspace, self.u_all, self.kinds)
+
+    def subspace(self, name: str) -> SubspaceResult:
+        """Router and input-agnostic regret over one subspace."""
+        grid = self.grid(name)
+        r, b = grid_regret(self.u_test, self.u_hat, grid), grid_regret(self.u_test, self.baseline, grid)
+        return SubspaceResult(name, r.router, b.router,
+                              {self.names[c]: float(v) for c, v in zip(grid.columns, r.per_model)}, grid.size)
+
+
+def fit_split(X: np.ndarray, S: np.ndarray, objects: Sequence[str], categories: Sequence[str] | None,
+              kinds: Sequence[object], higher_is_better: bool, router_factory: RouterFactory, router_name: str,
+              seed: int, split: SplitSpec = "reference", scanner: str | float | ScannerOption | None = None,
+              model_names: Sequence[str] | None = None, datasets: Sequence[str] | None = None) -> SplitFit:
+    """Split by `seed`, apply the scanner option, fit `router_name` on train+val and predict the test rows.
+
+    With scanner 'measured', a decoupled router's view-invariant predictions are the test rows' measured
+    utilities; with 'ridge' / 'knn' / 'mean' it estimates them with that estimator (scanner_option.py).
+    """
+    X, S = np.asarray(X), np.asarray(S, dtype=np.float64)
+    names = tuple(model_names) if model_names is not None else tuple(f"m{j}" for j in range(S.shape[1]))
+    objects = np.asarray(objects)
+    cats = None if categories is None else np.asarray(categories)
+    _check_inputs(X, S, objects, cats, names)
+    option = parse_scanner(scanner)
+    S, kinds_t, names = apply_scanner(option, S, kinds, names, higher_is_better)
+    kinds_t = check_kinds(kinds_t, S.shape[1])
+    sp = make_split(split, objects, seed, datasets)
+    tv, te = sp.train_val, sp.test
+    start = time.perf_counter()
+    router, notes = _make_router(router_factory, router_name, option, bool(invariant_columns(kinds_t)))
     named = {"names": names} if "names" in inspect.signature(router.fit).parameters else {}
-    router = router.fit(X[tv], S[tv], objects[tv], None if cats is None else cats[tv], kinds, higher_is_better,
+    router = router.fit(X[tv], S[tv], objects[tv], None if cats is None else cats[tv], kinds_t, higher_is_better,
                         seed, **named)
     u_hat = _predict(router, X[te], S[te])
     if u_hat.shape != (len(te), S.shape[1]):
         raise InvalidInputError(f"router {router_name!r} predicted {u_hat.shape} utilities for {len(te)} test rows "
                                 f"× {S.shape[1]} columns")
-    return router, u_hat
+    u = to_utility(S, higher_is_better)
+    if option.mode == "measured" and is_decoupled(router):
+        inv = list(invariant_columns(kinds_t))
+        u_hat[:, inv] = u[te][:, inv]  # the oracle view of each scanner: the test object's measured score
+    return SplitFit(router, router_name, int(seed), sp, split_label(split), option, u, u_hat, kinds_t, names,
+                    time.perf_counter() - start, notes)
 
 
-def _subspace_results(names: Sequence[str], u_te: np.ndarray, u_hat: np.ndarray, baseline: np.ndarray,
-                      u_all: np.ndarray, kinds: tuple[str, ...], subspaces: Sequence[str]) -> dict[str, SubspaceResult]:
-    """Router and input-agnostic regret over each subspace grid (built from test ∪ train+val utilities)."""
-    results = {}
-    for name in subspaces:
-        grid = build_grid(name, u_all, kinds)
-        r, b = grid_regret(u_te, u_hat, grid), grid_regret(u_te, baseline, grid)
-        results[name] = SubspaceResult(name, r.router, b.router,
-                                       {names[c]: float(v) for c, v in zip(grid.columns, r.per_model)}, grid.size)
-    return results
+def fit_on(data: RoutingData, router_factory: RouterFactory, router_name: str, seed: int,
+           split: SplitSpec = "reference", scanner: str | float | ScannerOption | None = None) -> SplitFit:
+    """fit_split on a RoutingData."""
+    return fit_split(**data.protocol_args(), router_factory=router_factory, router_name=router_name, seed=seed,
+                     split=split, scanner=scanner)
 
 
-def _family_results(u_te: np.ndarray, u_hat: np.ndarray, baseline: np.ndarray, kinds: tuple[str, ...],
-                    families: Sequence[str], costs: Mapping[str, Sequence[float]] | None) -> dict[str, FamilyResult]:
+def _family_results(fit: SplitFit, families: Sequence[str],
+                    costs: Mapping[str, Sequence[float]] | None) -> dict[str, FamilyResult]:
     """Deferral curve of the router per family, and the Zero router (input-agnostic sweep, trapezoid)."""
     results = {}
+    u_te, baseline = fit.u_test, fit.baseline
     for name in families:
-        fam = paper_family(name, kinds, (costs or {}).get(name))
-        lo, hi = utility_bounds(u_te, kinds, fam)
-        curve = deferral_curve(name, sweep_family(u_te, u_hat, fam), lo, hi)
+        fam = paper_family(name, fit.kinds, (costs or {}).get(name))
+        lo, hi = utility_bounds(u_te, fit.kinds, fam)
+        curve = deferral_curve(name, sweep_family(u_te, fit.u_hat, fam), lo, hi)
         zero = deferral_curve(name, sweep_family(u_te, baseline, fam), lo, hi)
         results[name] = FamilyResult(curve, lo, hi, zero.aiq_trapezoid, zero_router_aiq_routerbench(zero))
     return results
@@ -192,46 +259,32 @@ def _family_results(u_te: np.ndarray, u_hat: np.ndarray, baseline: np.ndarray, k
 
 def evaluate_seed(X: np.ndarray, S: np.ndarray, objects: Sequence[str], categories: Sequence[str] | None,
                   kinds: Sequence[object], higher_is_better: bool, router_factory: RouterFactory,
-                  router_name: str, seed: int, split: str = "reference",
+                  router_name: str, seed: int, split: SplitSpec = "reference",
                   subspaces: Sequence[str] = SUBSPACES, families: Sequence[str] = FAMILIES,
-                  scanner: str | float | None = None, costs: Mapping[str, Sequence[float]] | None = None,
-                  model_names: Sequence[str] | None = None) -> SeedResult:
+                  scanner: str | float | ScannerOption | None = None,
+                  costs: Mapping[str, Sequence[float]] | None = None,
+                  model_names: Sequence[str] | None = None, datasets: Sequence[str] | None = None) -> SeedResult:
     """Fit `router_name` on seed `seed`'s train+val objects and evaluate it on its test objects.
 
-    `scanner` appends a fixed view-invariant column (see with_scanner); `costs` overrides a family's
-    cost vector by name; routers that take no cost (ZOOTER, RouterDC) are evaluated on c0 only.
+    `scanner` is the view-invariant option (scanner_option.py); `costs` overrides a family's cost vector by
+    name; `split` is a split name or a CrossDatasetSplit (then `datasets` labels each row); routers that take
+    no cost (ZOOTER, RouterDC) are evaluated on c0 only.
     """
-    X, S = np.asarray(X), np.asarray(S, dtype=np.float64)
-    names = tuple(model_names) if model_names is not None else tuple(f"m{j}" for j in range(S.shape[1]))
-    objects = np.asarray(objects)
-    cats = None if categories is None else np.asarray(categories)
-    _check_inputs(X, S, objects, cats, names)
-    S, kinds_t, names = with_scanner(S, kinds, names, scanner, higher_is_better)
-    kinds_t = check_kinds(kinds_t, S.shape[1])
-    sp = make_split(split, objects, seed)
-    tv, te = sp.train_val, sp.test
-    u = to_utility(S, higher_is_better)
-
+    fit = fit_split(X, S, objects, categories, kinds, higher_is_better, router_factory, router_name, seed, split,
+                    scanner, model_names, datasets)
     start = time.perf_counter()
-    router, u_hat = _fit_predict(router_factory, router_name, X, S, objects, cats, kinds_t, names,
-                                 higher_is_better, seed, tv, te)
-    fit_seconds = time.perf_counter() - start
-
-    start = time.perf_counter()
-    notes: tuple[str, ...] = ()
-    if not _cost_aware(router, router_name):
+    notes = fit.notes
+    if not fit.cost_aware:
         dropped = [s for s in subspaces if s != "c0"] + list(families)
-        notes = (f"{router_name} takes no cost at inference: only c0 evaluated (skipped {dropped})",) if dropped else ()
+        notes += (f"{router_name} takes no cost at inference: only c0 evaluated (skipped {dropped})",) if dropped else ()
         subspaces, families = [s for s in subspaces if s == "c0"], []
-    u_te = u[te]
-    baseline = np.tile(u[tv].mean(axis=0), (len(te), 1))  # the input-agnostic router of the same split
-    u_all = np.concatenate([u_te, u[tv]])  # the reference's test ∪ train+val, for the percentiles
-    results = _subspace_results(names, u_te, u_hat, baseline, u_all, kinds_t, subspaces)
-    fam_results = _family_results(u_te, u_hat, baseline, kinds_t, families, costs)
-    dep = np.asarray(dependent_columns(kinds_t))
-    return SeedResult(router_name, int(seed), split, names, kinds_t, len(tv), te, results, fam_results,
-                      dep[np.argmax(u_hat[:, dep], axis=1)], dep[np.argmax(u_te[:, dep], axis=1)],
-                      fit_seconds, time.perf_counter() - start, notes)
+    results = {name: fit.subspace(name) for name in subspaces}
+    fam_results = _family_results(fit, families, costs)
+    dep = np.asarray(dependent_columns(fit.kinds))
+    return SeedResult(router_name, fit.seed, fit.split_label, fit.names, fit.kinds, len(fit.split.train_val),
+                      fit.split.test, results, fam_results, dep[np.argmax(fit.u_hat[:, dep], axis=1)],
+                      dep[np.argmax(fit.u_test[:, dep], axis=1)], fit.fit_seconds, time.perf_counter() - start,
+                      notes, fit.scanner.label, getattr(fit.router, "params", {}))
 
 
 def evaluate_routers(X: np.ndarray, S: np.ndarray, objects: Sequence[str], categories: Sequence[str] | None,

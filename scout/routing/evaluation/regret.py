@@ -73,27 +73,35 @@ def _flat_grid(values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np
     return np.concatenate(arrays), np.repeat(np.arange(len(arrays)), sizes), starts
 
 
-def _tie_counts(ds: np.ndarray, cs: np.ndarray, k: int) -> np.ndarray:
+def _tie_counts(ds: np.ndarray, cs: np.ndarray, k: int, sizes: np.ndarray | None = None) -> np.ndarray:
     """Winning-vector counts for sorted rows that contain ties: cumulative per-column counts taken at
-    the first entry of each tie group (strictly below) or past its last one (at or below)."""
+    the first entry of each tie group (strictly below) or past its last one (at or below). With
+    ``sizes``, each factor is divided by its column's size (a fraction, for grids too large to count)."""
     n, n_entries = ds.shape
     pos = np.arange(n_entries)
     differs = ds[:, 1:] != ds[:, :-1]
     edge = np.ones((n, 1), dtype=bool)
     first = np.maximum.accumulate(np.where(np.hstack([edge, differs]), pos, 0), axis=1)
     after = np.minimum.accumulate(np.where(np.hstack([differs, edge]), pos + 1, n_entries)[:, ::-1], axis=1)[:, ::-1]
-    counts = np.ones((n, n_entries), dtype=np.int64)
+    counts = np.ones((n, n_entries), dtype=np.int64 if sizes is None else np.float64)
     cum = np.zeros((n, n_entries + 1), dtype=np.int64)
     for l in range(k):
         is_l = cs == l
         np.cumsum(is_l, axis=1, out=cum[:, 1:])
         factor = np.where(cs > l, np.take_along_axis(cum, first, axis=1), np.take_along_axis(cum, after, axis=1))
-        counts *= np.where(is_l, 1, factor)
+        if sizes is None:
+            counts *= np.where(is_l, 1, factor)
+        else:
+            counts *= np.where(is_l, 1.0, factor) / sizes[l]
     return counts
 
 
-def _sorted_argmax_weights(d: np.ndarray, col: np.ndarray, k: int,
-                           total: float) -> tuple[np.ndarray, np.ndarray]:
+# Grids with more cost vectors than this (many columns) would overflow int64 counts; their weights are
+# products of per-column fractions instead, equal to count / total up to float rounding.
+_EXACT_COUNT_LIMIT = 2.0 ** 62
+
+
+def _sorted_argmax_weights(d: np.ndarray, col: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, grid entries sorted by d = s_col − value, and the fraction of grid vectors in which each
     sorted entry (its column j at its value) is the first argmax.
 
@@ -102,15 +110,25 @@ def _sorted_argmax_weights(d: np.ndarray, col: np.ndarray, k: int,
     ties both are the number of column-l entries sorted before e (an exclusive cumulative sum); rows
     with ties take the tie-group path. Hand-written for speed: one sort per row, k cumulative sums.
     """
+    k = len(sizes)
+    total = float(np.prod(sizes.astype(np.float64)))
     order = np.argsort(d, axis=1)
     ds = np.take_along_axis(d, order, axis=1)
     cs = col[order]
+    tied = (ds[:, 1:] == ds[:, :-1]).any(axis=1)
+    if total >= _EXACT_COUNT_LIMIT:
+        weights = np.ones(d.shape)
+        for l in range(k):
+            is_l = cs == l
+            weights *= np.where(is_l, 1.0, np.cumsum(is_l, axis=1) - is_l) / sizes[l]
+        if tied.any():
+            weights[tied] = _tie_counts(ds[tied], cs[tied], k, sizes.astype(np.float64))
+        return order, weights
     dtype = np.int32 if total < 2 ** 31 else np.int64  # int32 cumulative sums are several times faster
     counts = np.ones(d.shape, dtype=dtype)
     for l in range(k):
         is_l = cs == l
         counts *= np.where(is_l, dtype(1), np.cumsum(is_l, axis=1, dtype=dtype) - is_l)
-    tied = (ds[:, 1:] == ds[:, :-1]).any(axis=1)
     if tied.any():
         counts[tied] = _tie_counts(ds[tied], cs[tied], k)
     return order, counts / total
@@ -134,14 +152,13 @@ def grid_regret_rows(u: np.ndarray, u_hat: np.ndarray, grid: CostGrid) -> tuple[
         return best - net[np.arange(len(net)), np.argmax(u_hat - costs, axis=1)], best[:, None] - net
     g, col, starts = _flat_grid(grid.values)
     sizes = np.array([len(v) for v in grid.values])
-    k, total = len(sizes), float(np.prod(sizes))
     router, per_model = [], []
     for start in range(0, len(u), _CHUNK_ROWS):
         uc, hc = u[start:start + _CHUNK_ROWS], u_hat[start:start + _CHUNK_ROWS]
         net = uc[:, col] - g[None, :]  # the same float differences an enumeration compares
-        order, w = _sorted_argmax_weights(net, col, k, total)
+        order, w = _sorted_argmax_weights(net, col, sizes)
         best = _expected(w, np.take_along_axis(net, order, axis=1))
-        order, w = _sorted_argmax_weights(hc[:, col] - g[None, :], col, k, total)
+        order, w = _sorted_argmax_weights(hc[:, col] - g[None, :], col, sizes)
         chosen = _expected(w, np.take_along_axis(net, order, axis=1))
         router.append(best - chosen)
         per_model.append(best[:, None] - np.add.reduceat(net, starts, axis=1) / sizes)
@@ -152,3 +169,21 @@ def grid_regret(u: np.ndarray, u_hat: np.ndarray, grid: CostGrid) -> RegretSumma
     """Mean regret over the test rows and every cost vector of the product grid (exact, no enumeration)."""
     router, per_model = grid_regret_rows(u, u_hat, grid)
     return RegretSummary(float(router.mean()), per_model.mean(axis=0), grid.columns)
+
+
+def grid_choice_shares(u_hat: np.ndarray, grid: CostGrid) -> np.ndarray:
+    """Per row and grid column, the fraction of the grid's cost vectors under which argmax_j(û_ij − c_j) picks
+    that column (ties to the first); rows sum to 1. A one-vector grid (C0) gives one-hot rows."""
+    _, u_hat = check_utilities(np.zeros_like(np.asarray(u_hat, dtype=np.float64)), u_hat, grid.columns)
+    k = len(grid.columns)
+    if grid.size == 1:
+        costs = np.array([v[0] for v in grid.values], dtype=np.float64)
+        return np.eye(k)[np.argmax(u_hat - costs, axis=1)]
+    g, col, _ = _flat_grid(grid.values)
+    sizes = np.array([len(v) for v in grid.values])
+    shares = []
+    for start in range(0, len(u_hat), _CHUNK_ROWS):
+        order, w = _sorted_argmax_weights(u_hat[start:start + _CHUNK_ROWS, col] - g[None, :], col, sizes)
+        cs = col[order]
+        shares.append(np.stack([np.where(cs == j, w, 0.0).sum(axis=1) for j in range(k)], axis=1))
+    return np.concatenate(shares) if shares else np.zeros((0, k))

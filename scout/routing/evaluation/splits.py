@@ -6,6 +6,7 @@ unique objects are enumerated in np.unique order (sorted; that is what the refer
 first-appearance order), shuffled by the legacy Mersenne Twister seeded with `seed` (the same stream
 as np.random.seed(seed); np.random.shuffle, without touching numpy's global state), the first
 int(0.2·n_objects) go to test, and KFold(5, shuffle=True, random_state=seed) splits the rest.
+`split_cross_dataset` trains on other datasets and measures on every view of one dataset.
 """
 
 from __future__ import annotations
@@ -99,10 +100,70 @@ def split_objects(objects: Sequence[str] | np.ndarray, seed: int, test_fraction:
     return _split_from_order(groups, shuffled, n_test, n_folds, seed)
 
 
-def make_split(kind: str, objects: Sequence[str] | np.ndarray, seed: int) -> Split:
-    """The named split: 'reference' (the release's recipe) or 'scout' (own PCG64 recipe)."""
+@dataclass(frozen=True)
+class CrossDatasetSplit:
+    """Train on every object of the ``train`` datasets, measure on every view of ``test`` (one dataset)."""
+
+    train: tuple[str, ...]
+    test: str
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "train", tuple(str(d) for d in self.train))
+        if not self.train or not self.test:
+            raise InvalidInputError("a cross-dataset split needs at least one training dataset and a test dataset")
+        if self.test in self.train:
+            raise InvalidInputError(f"test dataset {self.test!r} is also a training dataset; a cross-dataset split "
+                                    "measures on a dataset the router never saw")
+        if len(set(self.train)) != len(self.train):
+            raise InvalidInputError(f"training datasets {list(self.train)} list a dataset twice")
+
+    @property
+    def label(self) -> str:
+        """How results record the split: ``cross:A,B->C``."""
+        return f"cross:{','.join(self.train)}->{self.test}"
+
+
+def split_cross_dataset(objects: Sequence[str] | np.ndarray, datasets: Sequence[str] | np.ndarray,
+                        spec: CrossDatasetSplit, seed: int, n_folds: int = 5) -> Split:
+    """Test = every row of ``spec.test``; train+val = every row of ``spec.train``, its k folds by
+    KFold(shuffle, seed) over the training objects. The seed changes only the training side; rows of
+    other datasets take no part. Objects are told apart by (dataset, name), so equal names never merge."""
+    labels = np.asarray([str(d) for d in datasets])
+    if len(labels) != len(objects):
+        raise InvalidInputError(f"{len(labels)} dataset labels for {len(objects)} rows; give one per row")
+    present = sorted(set(labels.tolist()))
+    absent = [d for d in (*spec.train, spec.test) if d not in present]
+    if absent:
+        raise InvalidInputError(f"datasets {absent} have no rows in this data (present: {present}); load scores "
+                                f"and features of every dataset of the split {spec.label}")
+    groups = np.char.add(np.char.add(labels, "/"), object_groups(objects).astype(str))
+    train_objs = np.unique(groups[np.isin(labels, spec.train)])
+    test_objs = np.unique(groups[labels == spec.test])
+    if len(train_objs) < n_folds:
+        raise InvalidInputError(f"{len(train_objs)} training objects cannot make {n_folds} folds; add objects")
+    folds = tuple((_rows_of(groups, train_objs[tr]), _rows_of(groups, train_objs[va]))
+                  for tr, va in KFold(n_splits=n_folds, shuffle=True, random_state=seed).split(train_objs))
+    return Split(_rows_of(groups, test_objs), _rows_of(groups, train_objs), folds, test_objs, train_objs)
+
+
+SplitSpec = str | CrossDatasetSplit
+
+
+def split_label(spec: SplitSpec) -> str:
+    """The split's name as results record it."""
+    return spec.label if isinstance(spec, CrossDatasetSplit) else str(spec)
+
+
+def make_split(kind: SplitSpec, objects: Sequence[str] | np.ndarray, seed: int,
+               datasets: Sequence[str] | np.ndarray | None = None) -> Split:
+    """The named split: 'reference' (the release's recipe), 'scout' (own PCG64 recipe) or a CrossDatasetSplit
+    (needs each row's dataset)."""
+    if isinstance(kind, CrossDatasetSplit):
+        if datasets is None:
+            raise InvalidInputError(f"split {kind.label} needs each row's dataset; pass datasets=")
+        return split_cross_dataset(objects, datasets, kind, seed)
     if kind == "reference":
         return split_reference(objects, seed)
     if kind == "scout":
         return split_objects(objects, seed)
-    raise InvalidInputError(f"unknown split {kind!r}; use one of {SPLITS}")
+    raise InvalidInputError(f"unknown split {kind!r}; use one of {SPLITS} or a CrossDatasetSplit")

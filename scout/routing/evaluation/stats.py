@@ -88,10 +88,12 @@ def count_significant(tests: Sequence[PairedTest], alpha: float = 0.05) -> tuple
     return (sum(t.improve < alpha for t in tests), sum(t.deteriorate < alpha for t in tests))
 
 
-def elevation_band(elevations_deg: Sequence[float] | np.ndarray, high_from: float = 75.0) -> np.ndarray:
-    """'high' for elevations ≥ high_from (the paper: 75°, 85°), else 'low' (35°, 45°, 60°)."""
-    e = np.asarray(elevations_deg, dtype=np.float64)
-    return np.where(e >= high_from, "high", "low")
+def elevation_band(elevations_deg: Sequence[float | None] | np.ndarray, high_from: float = 75.0) -> np.ndarray:
+    """'high' for elevations ≥ high_from (the paper: 75°, 85°), 'low' below (35°, 45°, 60°), 'unknown' for
+    NaN or None (imported views carry no angles)."""
+    e = np.array([np.nan if v is None else v for v in np.asarray(elevations_deg, dtype=object).ravel()],
+                 dtype=np.float64)
+    return np.where(np.isnan(e), "unknown", np.where(e >= high_from, "high", "low"))
 
 
 def policy_frequencies(chosen: Sequence[int] | np.ndarray, best: Sequence[int] | np.ndarray,

@@ -4,36 +4,23 @@ Rows are views of objects; features mix an object latent with a view latent. Raw
 distance-like (lower is better): a shared image difficulty, a per-model relative term that depends
 on the features, a per-(category, model) offset and noise, so that relative performance is
 learnable, difficulty shifts every viewpoint-dependent model together, and category smoothing helps.
-View-invariant columns depend on the object only (repeated over its views).
+View-invariant columns depend on the object only (repeated over its views). Views cycle through the
+GSO elevations (35°–85°); ``elevation_effect`` > 0 makes the first model better from high elevations.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from scout.routing.base import VIEW_INVARIANT, VIEWPOINT_DEPENDENT
+from scout.routing.evaluation.data import RoutingData
 
-
-@dataclass(frozen=True)
-class SyntheticScores:
-    X: np.ndarray  # n x d float32
-    S: np.ndarray  # n x k raw scores, lower is better
-    objects: np.ndarray
-    categories: np.ndarray
-    kinds: tuple[str, ...]
-    names: tuple[str, ...]
-    higher_is_better: bool = False
-
-    def rows(self, mask: np.ndarray) -> "SyntheticScores":
-        """The subset of rows where ``mask`` is true."""
-        return SyntheticScores(self.X[mask], self.S[mask], self.objects[mask], self.categories[mask], self.kinds,
-                               self.names, self.higher_is_better)
+GSO_ELEVATIONS = (35.0, 45.0, 60.0, 75.0, 85.0)  # paper appendix: 5 elevations x 3 azimuths per object
 
 
 def synthetic_scores(n_objects: int = 60, views: int = 10, n_categories: int = 6, d: int = 32,
-                     n_dependent: int = 4, n_invariant: int = 1, noise: float = 0.01, seed: int = 0) -> SyntheticScores:
+                     n_dependent: int = 4, n_invariant: int = 1, noise: float = 0.01, seed: int = 0,
+                     elevation_effect: float = 0.0) -> RoutingData:
     """A structured n_objects * views x (n_dependent + n_invariant) score matrix with d features."""
     rng = np.random.default_rng(seed)
     obj_index = np.repeat(np.arange(n_objects), views)
@@ -45,6 +32,9 @@ def synthetic_scores(n_objects: int = 60, views: int = 10, n_categories: int = 6
     category = np.arange(n_objects) % n_categories
     offsets = rng.normal(scale=0.02, size=(n_categories, n_dependent))[category[obj_index]]
     dependent = difficulty[:, None] + relative + offsets + noise * rng.normal(size=relative.shape)
+    elevations = np.asarray(GSO_ELEVATIONS)[np.tile(np.arange(views), n_objects) % len(GSO_ELEVATIONS)]
+    if elevation_effect:
+        dependent[:, 0] -= elevation_effect * (elevations >= 75)
     invariant = (0.26 + 0.03 * np.arange(n_invariant)[None, :]
                  + 0.03 * np.tanh(obj_latent @ rng.normal(size=(d, n_invariant)) * scale))[obj_index]
     S = np.maximum(np.hstack([dependent, invariant]), 1e-3)
@@ -52,4 +42,5 @@ def synthetic_scores(n_objects: int = 60, views: int = 10, n_categories: int = 6
     kinds = (VIEWPOINT_DEPENDENT,) * n_dependent + (VIEW_INVARIANT,) * n_invariant
     objects = np.array([f"obj{i:04d}" for i in obj_index], dtype=object)
     categories = np.array([f"cat{c}" for c in category[obj_index]], dtype=object)
-    return SyntheticScores(X.astype(np.float32), S, objects, categories, kinds, names)
+    return RoutingData(X.astype(np.float32), S, objects, categories, kinds, names, higher_is_better=False,
+                       elevations=elevations, metric="dcd")

@@ -2,8 +2,9 @@
 
 The evaluation protocol fits every router on the same train+val rows of a seed, one after another
 in one process (tasks/evaluate.py), and some of them repeat each other's work exactly: ``zooter``
-trains the very network ``scout-nodc`` trains, and ``lr`` and SCOUT's z-hat solve ridge systems with
-the same centred Gram matrix. Keys hash the inputs' bytes, so a stored value is reused only for
+trains the very network ``scout-nodc`` trains, ``lr`` and SCOUT's z-hat solve ridge systems with the
+same centred Gram matrix, and SCOUT fits that differ only in z-hat's settings share p-hat and its CV
+statistics. Keys hash the inputs' bytes, so a stored value is reused only for
 identical inputs and a hit returns what the computation would (the memo never changes a number).
 Only the last few values are kept.
 """
@@ -19,7 +20,7 @@ from typing import TypeVar
 import numpy as np
 
 T = TypeVar("T")
-_CAPACITY = 4  # a seed needs two entries (one Gram matrix, one network); the Gram matrix is d x d float32
+_CAPACITY = 4  # a seed needs at most three (Gram matrix, network, CV statistics); the Gram matrix is d x d float32
 _values: OrderedDict[Hashable, object] = OrderedDict()
 _lock = threading.Lock()
 

@@ -12,16 +12,20 @@ targets, fit and predictions are scaled back by exp(c / T) in log space. Ridge r
 in its targets and the combination weights are normalised, so this shift leaves the results exactly
 as in the reference code (including the clip of z-hat to [1e-8, 1e8]) while avoiding overflow for any
 score range. The CV expectation E_j and the weights are likewise computed in log space.
+p-hat and the CV statistics are memoised by content (learners/memo.py), so fits that differ only in
+z-hat's settings (z_mode, alpha, z_clip: the proxy ablation, the alpha sweep) train the networks once.
 """
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
 
 from scout.errors import InvalidInputError
 from scout.routing.base import FitData, Router, take
+from scout.routing.learners.memo import content_digest, memoized
 from scout.routing.learners.networks import (
     fit_mlp, forward_numpy, kl_to_soft_labels, module_arrays, net_seed, rebuild_mlp,
 )
@@ -30,6 +34,7 @@ from scout.routing.learners.tag_smoothing import log_softmax, soft_labels
 from scout.routing.settings import Setting, choice_setting, float_setting, int_setting, softmax_settings
 
 Z_MODES = ("weighted", "true", "equal", "onehot")
+_Z_SETTINGS = frozenset({"alpha", "cv_folds", "z_mode", "z_clip", "view_invariant"})  # z-hat's and the scanners
 _WEIGHT_EPS = 1e-8  # both 1e-8 guards of predict_normalization_constants_with_preds
 
 
@@ -106,7 +111,7 @@ class ScoutRouter(Router):
         r2, s2, log_e = (np.stack(s) for s in zip(*stats))
         return r2.mean(axis=0), s2.mean(axis=0), _logmeanexp(log_e, axis=0)
 
-    def _weights(self, data: FitData, seed: int) -> np.ndarray | None:
+    def _weights(self, data: FitData, seed: int, key: tuple) -> np.ndarray | None:
         mode = self.params["z_mode"]
         if mode not in Z_MODES:
             raise InvalidInputError(f"z_mode must be one of {Z_MODES}, got {mode!r}")
@@ -115,18 +120,28 @@ class ScoutRouter(Router):
             return None
         if mode == "equal":
             return np.full(m, 1.0 / m)
-        r2, s2, log_e = self.cross_validated_statistics(data, seed)
+        r2, s2, log_e = memoized(("scout-cv", *key, self.params["cv_folds"]),
+                                 lambda: self.cross_validated_statistics(data, seed))
         self._diagnostics.update(r2=r2.tolist(), s2=s2.tolist(), log_expectation=log_e.tolist())
         weights = proxy_weights(r2, s2, log_e)
         return weights if mode == "weighted" else np.eye(m)[int(np.argmax(weights))]
+
+    def _memo_key(self, data: FitData, seed: int) -> tuple:
+        """What p-hat and its CV statistics depend on: the data, the p-hat settings and the seeds (not z-hat's)."""
+        p_params = {k: v for k, v in self.params.items() if k not in _Z_SETTINGS}
+        return (content_digest(data.X, data.U, data.categories, data.objects),
+                json.dumps(p_params, sort_keys=True, default=str), seed, data.seed)
 
     def _fit_learned(self, data: FitData) -> None:
         seed = net_seed(self.params, data.seed)
         T = float(self.params["T"])
         self._diagnostics: dict[str, Any] = {}
-        self._net = self._train_p(data, np.ones(len(data.X), dtype=bool), seed)
+        key = self._memo_key(data, seed)
+        arrays = memoized(("scout-p", *key), lambda: module_arrays(
+            self._train_p(data, np.ones(len(data.X), dtype=bool), seed)))
         self._m = data.U.shape[1]
-        weights = self._weights(data, seed)
+        self._net = rebuild_mlp(arrays, data.X.shape[1], self._m, self.params)
+        weights = self._weights(data, seed, key)
         self._shift = float(data.U.max())
         scaled = (data.U - self._shift) / T
         if weights is None:  # the true partition function z_i = sum_j exp(u_ij / T), shifted
