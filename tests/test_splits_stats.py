@@ -122,3 +122,4 @@ def test_policy_frequencies_by_group():
     assert low.loc["A", "chosen"] == pytest.approx(2 / 3) and low.loc["B", "best"] == pytest.approx(2 / 3)
     assert high.loc["C", "chosen"] == 1.0 and high.loc["A", "best"] == pytest.approx(1 / 3)
     assert (df.groupby("group")[["chosen", "best"]].sum() == 1.0).all().all()
+    assert elevation_band([90.0, 67.5, np.nan, None]).tolist() == ["high", "low", "unknown", "unknown"]

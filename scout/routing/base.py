@@ -161,7 +161,7 @@ class Router(ABC):
         return {s.name: s.default for s in cls.declared_settings()}
 
     def settings_record(self) -> dict[str, Any]:
-        """The settings used, for a run row and the artifact: every value, and the metric/profile/overrides behind them."""
+        """The settings used, for a run row and the artifact: every value, and the metric, profile and overrides."""
         return {"router": self.name, "version": self.version, "values": dict(self.params),
                 "metric": self.origin.get("metric"), "profile": self.origin.get("profile"),
                 "overrides": dict(self.origin.get("overrides", {}))}

@@ -276,7 +276,8 @@ def evaluate_seed(X: np.ndarray, S: np.ndarray, objects: Sequence[str], categori
     notes = fit.notes
     if not fit.cost_aware:
         dropped = [s for s in subspaces if s != "c0"] + list(families)
-        notes += (f"{router_name} takes no cost at inference: only c0 evaluated (skipped {dropped})",) if dropped else ()
+        if dropped:
+            notes += (f"{router_name} takes no cost at inference: only c0 evaluated (skipped {dropped})",)
         subspaces, families = [s for s in subspaces if s == "c0"], []
     results = {name: fit.subspace(name) for name in subspaces}
     fam_results = _family_results(fit, families, costs)
