@@ -5,9 +5,9 @@ flow fans them out; one torch thread each), then its summary; the flow's own ove
 warehouse writes) comes on top. Defaults: 1,030 objects × 15 views (15,450 rows, GSO's size), d = 4,352
 (the paper's feature width), 10 seeds on 2 processes, the paper's settings (RouterSettings(metric='dcd')).
     .venv/bin/python benchmarks/bench_experiments.py [--quick] [--seeds N] [--processes P] [--d D]
-        [--objects N] [--analyses proxy_ablation,scalability,sweeps,policy]
+        [--objects N] [--analyses proxy_ablation,scalability,sweeps,policy] [--sweeps scout.alpha,knn.k]
 --quick: 200 objects, d = 128, 4 seeds, two scanner counts and two values per sweep, to check it runs.
-Prints per analysis the wall time, the median seconds of one seed, and the figures it produced.
+Prints per analysis the wall time, the median wall and CPU seconds of one seed, and the figures it produced.
 """
 
 from __future__ import annotations
@@ -37,31 +37,47 @@ def _set_threads() -> None:
     torch.set_num_threads(1)
 
 
-def _sweep_specs() -> list[sweeps.SweepSpec]:
-    specs = list(sweeps.PAPER_SWEEPS.values())
-    if _options["quick"]:
-        specs = [replace(s, values=s.values[:2]) for s in specs]
-    return specs
+def _sweep_spec(key: str) -> sweeps.SweepSpec:
+    spec = sweeps.PAPER_SWEEPS[key]
+    return replace(spec, values=spec.values[:2]) if _options["quick"] else spec
 
 
-def _run_seed(job: tuple[str, int]) -> tuple[float, list[dict]]:
-    """One analysis on one seed in a worker: its seconds and rows."""
-    analysis, seed = job
+def _run_seed(job: tuple[str, str, int]) -> tuple[str, float, float, list[dict]]:
+    """One analysis (one sweep, for sweeps) on one seed in a worker: its wall and CPU seconds, and its rows."""
+    analysis, part, seed = job
     factory = RouterSettings(metric="dcd")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     if analysis == "proxy_ablation":
         rows = proxy_ablation.proxy_ablation_seed(_data, seed, factory)
     elif analysis == "scalability":
         rows = scalability.scalability_seed(_data, seed, factory, counts=_options["counts"])
     elif analysis == "sweeps":
-        rows = [r for spec in _sweep_specs() for r in sweeps.sweep_seed(_data, seed, factory, spec)]
+        rows = sweeps.sweep_seed(_data, seed, factory, _sweep_spec(part))
     else:
         rows = policy.policy_seed(_data, seed, factory, POLICY_ROUTERS)
-    return time.perf_counter() - start, rows
+    return part, time.perf_counter() - start, time.process_time() - cpu, rows
 
 
-def _seeds(analysis: str, n: int) -> list[int]:
-    return list(sweeps.SWEEP_SEEDS[:n]) if analysis == "sweeps" else list(range(50, 50 + n))
+def _jobs(analysis: str, n: int) -> list[tuple[str, str, int]]:
+    """Per seed one job; a sweeps seed is one job per sweep, so each sweep's cost is timed."""
+    if analysis == "sweeps":
+        return [(analysis, key, s) for s in sweeps.SWEEP_SEEDS[:n] for key in _options["sweeps"]]
+    return [(analysis, analysis, s) for s in range(50, 50 + n)]
+
+
+def _report_times(analysis: str, results: list[tuple], wall: float, seeds: int) -> None:
+    parts: dict[str, list[tuple[float, float]]] = {}
+    for part, sec, cpu, _ in results:
+        parts.setdefault(part, []).append((sec, cpu))
+    for part, times in parts.items():
+        if part != analysis:
+            print(f"    {part}: {np.median([t[0] for t in times]):.1f} s per seed "
+                  f"({np.median([t[1] for t in times]):.1f} CPU s; medians)")
+    per_seed = float(np.median([sum(t[0] for t in ts) for ts in zip(*parts.values())]))
+    cpu = float(np.median([sum(t[1] for t in ts) for ts in zip(*parts.values())]))
+    rows = sum(len(r[3]) for r in results)
+    print(f"  {analysis}: wall {wall:.1f} s for {seeds} seeds, {per_seed:.1f} s per seed ({cpu:.1f} CPU s; "
+          f"medians), {rows} rows; load average {os.getloadavg()[0]:.2f}")
 
 
 def _print_proxy(rows: list[dict]) -> None:
@@ -108,12 +124,14 @@ def main() -> None:
     parser.add_argument("--d", type=int, default=None)
     parser.add_argument("--objects", type=int, default=None)
     parser.add_argument("--analyses", default=",".join(ANALYSES))
+    parser.add_argument("--sweeps", default=",".join(sweeps.PAPER_SWEEPS), help="which PAPER_SWEEPS to time")
     args = parser.parse_args()
     quick = args.quick
     seeds = args.seeds or (4 if quick else 10)
     d = args.d or (128 if quick else 4352)
     objects = args.objects or (200 if quick else 1030)
-    _options.update(quick=quick, counts=(0, 10) if quick else scalability.NUM_SCANNERS)
+    _options.update(quick=quick, counts=(0, 10) if quick else scalability.NUM_SCANNERS,
+                    sweeps=args.sweeps.split(","))
     _data = synthetic_scores(n_objects=objects, views=15, n_categories=20, d=d, n_invariant=0, seed=0,
                              elevation_effect=0.02)
     print(f"{len(_data.S):,} × {d:,} synthetic (scout.routing.evaluation.synthetic), {seeds} seeds per analysis on "
@@ -122,13 +140,10 @@ def main() -> None:
     with multiprocessing.get_context("fork").Pool(args.processes, initializer=_set_threads) as pool:
         for analysis in args.analyses.split(","):
             start = time.perf_counter()
-            results = pool.map(_run_seed, [(analysis, s) for s in _seeds(analysis, seeds)], chunksize=1)
-            rows = [r for _, rs in results for r in rs]
-            PRINTERS[analysis](rows)
+            results = pool.map(_run_seed, _jobs(analysis, seeds), chunksize=1)
+            PRINTERS[analysis]([r for *_, rs in results for r in rs])
             totals[analysis] = time.perf_counter() - start
-            per_seed = float(np.median([sec for sec, _ in results]))
-            print(f"  {analysis}: wall {totals[analysis]:.1f} s for {seeds} seeds, {per_seed:.1f} s per seed "
-                  f"(median), {len(rows)} rows; load average {os.getloadavg()[0]:.2f}")
+            _report_times(analysis, results, totals[analysis], seeds)
     print(f"  all analyses: {sum(totals.values()):.1f} s")
 
 

@@ -93,13 +93,13 @@ def scalability_seed(data: RoutingData, seed: int, factory: RouterFactory,
                                 f"vectors costs O(K²) per row; keep K ≤ {MAX_SCANNERS_ON_C} for 'c' or measure "
                                 f"{DEPENDENT_SUBSPACES} only")
     dep = data.dependent_only()
+    once = {name: fit_on(dep, factory, name, seed, split, scanner="none")
+            for name in routers if is_decoupled(factory(name))}
     rows = []
-    for name in routers:
-        decoupled = is_decoupled(factory(name))
-        once = fit_on(dep, factory, name, seed, split, scanner="none") if decoupled else None
-        for k in counts:
-            data_k = _with_scanners(dep, k, scanner_scores)
-            fit = (_added_at_inference(once, data_k) if once is not None
+    for k in counts:  # K outermost: zooter then reuses the network scout-nodc has just trained (memo.py)
+        data_k = _with_scanners(dep, k, scanner_scores)
+        for name in routers:
+            fit = (_added_at_inference(once[name], data_k) if name in once
                    else fit_on(data_k, factory, name, seed, split, scanner="none"))
             for sub in subspaces:
                 if sub == "c" and k == 0:
@@ -109,7 +109,7 @@ def scalability_seed(data: RoutingData, seed: int, factory: RouterFactory,
                 res = fit.subspace(sub)
                 rows.append({"analysis": "scalability", "metric": data.metric, "seed": int(seed), "router": name,
                              "n_invariant": k, "subspace": sub, "regret": res.regret,
-                             "baseline_regret": res.baseline_regret, "retrained": not decoupled})
+                             "baseline_regret": res.baseline_regret, "retrained": name not in once})
     return rows
 
 
