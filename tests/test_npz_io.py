@@ -248,3 +248,23 @@ def test_imported_datasets_default_to_their_own_extractor_and_errors_name_the_ex
         resolve_extractor(wh, None, ["rel", "pipe"])
     both = load_training_data(wh, "dcd", "handcrafted", "h1", dataset=["pipe"])
     assert both.datasets.tolist() == ["pipe"] * 6
+
+
+def test_an_imported_release_file_runs_the_appendix_analyses(tmp_path, data_dir):
+    """Import → the dataset's own extractor → RoutingData → per-seed analyses → summaries, as a flow will."""
+    from scout.routing.evaluation.experiments import policy, proxy_ablation, sweeps
+    from scout.routing.registry import RouterSettings
+
+    wh = Warehouse(data_dir)
+    import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays(n_objects=12, per_lighting=2, d=6)), "rel", "dcd")
+    name, version = resolve_extractor(wh, None, "rel")
+    data = load_training_data(wh, "dcd", name, version, dataset="rel").routing_data("dcd")
+    fast = RouterSettings(metric="dcd", profile="paper-ycb-dcd",
+                          overrides={"scout.epochs": 1, "scout.cv_folds": 2, "scout.batch_size": 16})
+    rows = [r for seed in (0, 1) for r in proxy_ablation.proxy_ablation_seed(data, seed, fast)]
+    assert {r["z_mode"] for r in rows} == {"weighted", "true", "equal", "onehot"} and len(rows) == 8
+    assert all(t["n_seeds"] == 2 for t in proxy_ablation.proxy_ablation_tests(rows))
+    sweep = sweeps.sweep_seed(data, 0, fast, sweeps.sweep_spec("knn", "k", (1, 3)))
+    assert [r["value"] for r in sweep] == [1, 3]
+    shares = policy.policy_summary(policy.policy_seed(data, 0, fast, ("knn",), subspaces=("c0",)))
+    assert {s["group"] for s in shares if s["grouping"] == "elevation_band"} == {"unknown"}  # no angles imported

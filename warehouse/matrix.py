@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scout.errors import InvalidInputError
+from scout.routing.evaluation.data import RoutingData
 from warehouse.connect import Warehouse
 
 
@@ -33,6 +34,11 @@ class ScoreMatrix:
     extractor: str
     extractor_version: str
     datasets: np.ndarray | None = None  # each view's dataset (the cross-dataset split needs it)
+
+    def routing_data(self, metric: str | None = None) -> RoutingData:
+        """The matrix as the evaluation and the appendix analyses take it (scout.routing.evaluation)."""
+        return RoutingData(self.X, self.S, self.objects, self.categories, tuple(self.kinds), tuple(self.models),
+                           self.higher_is_better, self.elevations, self.datasets, metric)
 
 
 def _dataset_list(dataset: str | Sequence[str] | None) -> list[str] | None:
