@@ -8,7 +8,7 @@ from scout.errors import InvalidInputError
 from scout.ids import object_id, recon_id, view_id
 from scout.metrics.registry import get_metric
 from warehouse import Warehouse
-from warehouse.matrix import load_training_data
+from warehouse.matrix import available_extractors, load_training_data, resolve_extractor
 from warehouse.npz.format import MODEL_NAMES, NpzFormatError
 from warehouse.npz.io import IMPORT_METRICS, export_npz, import_npz, imported_rows
 
@@ -217,3 +217,54 @@ def test_export_of_pipeline_data_and_reimport(tmp_path, data_dir):
     back = export_npz(fresh, tmp_path / "again.npz", "again", "dcd")
     with np.load(back) as a, np.load(out) as b:
         assert all(np.array_equal(a[k], b[k]) and a[k].dtype == b[k].dtype for k in b.files)
+
+
+def test_an_object_listed_twice_keeps_its_last_category_with_a_warning(tmp_path, data_dir):
+    """The release's GSO file lists one object twice; the release's dict(zip(...)) keeps the last row."""
+    cats = tmp_path / "model_categories_real_gso.csv"
+    cats.write_text("Model Name,Category\n000_thing,Toy\n001_thing,Tool\n002_thing,Box\n000_thing,Kitchenware\n")
+    wh = Warehouse(data_dir)
+    summary = import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays()), "rel", "dcd", cats)
+    (warning,) = summary["warnings"]
+    assert "'000_thing' is listed 2 times (rows 0 and 3" in warning and "'Toy' and 'Kitchenware'" in warning
+    assert "keeping the last, 'Kitchenware'" in warning
+    assert dict(wh.rows("SELECT name, category FROM objects WHERE dataset = 'rel'"))["000_thing"] == "Kitchenware"
+
+
+def test_imported_datasets_default_to_their_own_extractor_and_errors_name_the_extractors(tmp_path, data_dir):
+    wh = Warehouse(data_dir)
+    summary = import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays()), "rel", "dcd")
+    assert resolve_extractor(wh, None, "rel") == ("imported:rel", summary["extractor_version"])
+    assert resolve_extractor(wh, "imported:rel", None) == ("imported:rel", summary["extractor_version"])
+    name, version = resolve_extractor(wh, "handcrafted", "rel")  # the registered extractor, which rel lacks
+    with pytest.raises(InvalidInputError, match=r"no view has both handcrafted features .* has features of "
+                                                r"imported:rel \(version [0-9a-f]{16}, 18 views of rel\)"):
+        load_training_data(wh, "dcd", name, version, dataset="rel")
+    assert available_extractors(wh, "rel") == [{"dataset": "rel", "extractor": "imported:rel",
+                                                "extractor_version": summary["extractor_version"], "views": 18}]
+    add_pipeline_dataset(wh)
+    assert resolve_extractor(wh, None, "pipe") == ("handcrafted", "h1")
+    with pytest.raises(InvalidInputError, match="share no feature extractor"):
+        resolve_extractor(wh, None, ["rel", "pipe"])
+    both = load_training_data(wh, "dcd", "handcrafted", "h1", dataset=["pipe"])
+    assert both.datasets.tolist() == ["pipe"] * 6
+
+
+def test_an_imported_release_file_runs_the_appendix_analyses(tmp_path, data_dir):
+    """Import → the dataset's own extractor → RoutingData → per-seed analyses → summaries, as a flow will."""
+    from scout.routing.evaluation.experiments import policy, proxy_ablation, sweeps
+    from scout.routing.registry import RouterSettings
+
+    wh = Warehouse(data_dir)
+    import_npz(wh, write_npz(tmp_path / "a.npz", release_arrays(n_objects=12, per_lighting=2, d=6)), "rel", "dcd")
+    name, version = resolve_extractor(wh, None, "rel")
+    data = load_training_data(wh, "dcd", name, version, dataset="rel").routing_data("dcd")
+    fast = RouterSettings(metric="dcd", profile="paper-ycb-dcd",
+                          overrides={"scout.epochs": 1, "scout.cv_folds": 2, "scout.batch_size": 16})
+    rows = [r for seed in (0, 1) for r in proxy_ablation.proxy_ablation_seed(data, seed, fast)]
+    assert {r["z_mode"] for r in rows} == {"weighted", "true", "equal", "onehot"} and len(rows) == 8
+    assert all(t["n_seeds"] == 2 for t in proxy_ablation.proxy_ablation_tests(rows))
+    sweep = sweeps.sweep_seed(data, 0, fast, sweeps.sweep_spec("knn", "k", (1, 3)))
+    assert [r["value"] for r in sweep] == [1, 3]
+    shares = policy.policy_summary(policy.policy_seed(data, 0, fast, ("knn",), subspaces=("c0",)))
+    assert {s["group"] for s in shares if s["grouping"] == "elevation_band"} == {"unknown"}  # no angles imported
