@@ -1,36 +1,77 @@
-"""Run a batch of reconstruction cells of one object in one isolated model worker; return rows."""
+"""Run a batch of reconstruction cells of one object in this worker's long-lived model process; return rows."""
 
 from __future__ import annotations
 
+import atexit
+import os
 import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from prefect import task
 
 from schemas.rows import ReconstructionRow
-from scout.catalog.mesh_io import load_object_mesh
 from scout.ids import file_sha256
-from scout.reconstruct.runner import IsolatedModelWorker
+from scout.reconstruct.registry import ModelSource
+from scout.reconstruct.runner import IsolatedModelWorker, ObjectMesh
 from tasks.artifacts import ArtifactStore
 from tasks.views import load_view_input
 
+MEMORY_LIMIT_ENV = "SCOUT_MODEL_MEMORY_LIMIT_MB"
+
+_idle: list[IsolatedModelWorker] = []  # model processes of this worker process, kept between batches
+_lock = threading.Lock()
+
+
+def _memory_limit_mb() -> float | None:
+    """The model process tree's memory cap: ``$SCOUT_MODEL_MEMORY_LIMIT_MB``, else the Dask worker's memory
+    limit (the model runs outside the worker process, so Dask itself would not see it), else none."""
+    if os.environ.get(MEMORY_LIMIT_ENV):
+        return float(os.environ[MEMORY_LIMIT_ENV])
+    try:
+        from distributed import get_worker
+
+        limit = get_worker().memory_manager.memory_limit
+    except (ImportError, ValueError, AttributeError):
+        return None
+    return limit / 2**20 if limit else None
+
+
+@contextmanager
+def model_worker() -> Iterator[IsolatedModelWorker]:
+    """A model process of this worker process: one kept from an earlier batch, or a new one (one per thread at
+    most), so batches pay no start-up after the first."""
+    with _lock:
+        worker = _idle.pop() if _idle else IsolatedModelWorker(threads=1)
+    worker.memory_limit_mb = _memory_limit_mb()
+    try:
+        yield worker
+    finally:
+        with _lock:
+            _idle.append(worker)
+
+
+@atexit.register
+def _close_model_processes() -> None:
+    with _lock:
+        while _idle:
+            _idle.pop().close()
+
 
 def reconstruct_cells_of_object(obj: dict, cells: list[dict], artifacts_root: str, seed: int = 0) -> list[dict]:
-    """``cells``: dicts with recon_id, model, model_version, timeout_s and ``view`` (a views row, or None
-    for a view-invariant model, which gets the ground-truth mesh through its simulated sensor)."""
+    """``cells``: dicts with recon_id, model, model_version, timeout_s, ``source`` (ModelSource JSON) and ``view``
+    (a views row, or None for a view-invariant model, which gets the ground-truth mesh through its sensor)."""
     store = ArtifactStore(artifacts_root)
-    gt = None
+    gt = ObjectMesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
     rows = []
-    with tempfile.TemporaryDirectory(prefix="scout-recon-") as tmp, IsolatedModelWorker(threads=1) as worker:
+    with tempfile.TemporaryDirectory(prefix="scout-recon-") as tmp, model_worker() as worker:
         for cell in cells:
-            if cell["view"] is None:
-                if gt is None:
-                    gt = load_object_mesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
-                payload = gt
-            else:
-                payload = load_view_input(cell["view"])
+            payload = gt if cell["view"] is None else load_view_input(cell["view"])
             out = Path(tmp) / f"{cell['recon_id']}.ply"
-            result = worker.run(cell["model"], payload, out, cell.get("timeout_s"), seed)
+            result = worker.run(cell["model"], payload, out, cell["timeout_s"], seed,
+                                source=ModelSource.from_json(cell["source"]))
             mesh_uri = sha = None
             if result.status == "ok":
                 mesh_uri = store.write_bytes(("recons", obj["dataset"], obj["name"], out.name), out.read_bytes())
@@ -39,8 +80,7 @@ def reconstruct_cells_of_object(obj: dict, cells: list[dict], artifacts_root: st
                 recon_id=cell["recon_id"], view_id=cell["view"]["view_id"] if cell["view"] else None,
                 object_id=obj["object_id"], model=cell["model"], model_version=cell["model_version"],
                 status=result.status, error=result.error, mesh_uri=mesh_uri, mesh_sha256=sha,
-                wall_s=float(result.wall_s),
-                peak_mem_mb=None if result.peak_mem_mb != result.peak_mem_mb else float(result.peak_mem_mb),
+                wall_s=float(result.wall_s), peak_mem_mb=result.peak_mem_mb, peak_gpu_mem_mb=result.peak_gpu_mem_mb,
             ).to_row())
     return rows
 

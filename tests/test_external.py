@@ -17,7 +17,6 @@ from scout.reconstruct.contract import ModelKind, ReconstructionError, ViewInput
 from scout.reconstruct.external import (
     RecipeError,
     load_recipe,
-    models_from_env,
     read_view_files,
     recipe_model,
     write_view_files,
@@ -138,7 +137,7 @@ def test_placeholders_are_substituted_into_argv_without_a_shell(tmp_path, view, 
 
 def test_a_crashing_command_is_a_reconstruction_error_with_its_stderr(tmp_path, view):
     command = python_step("import sys; sys.stderr.write('boom: CUDA out of memory\\n'); sys.exit(3)", "{out}")
-    with pytest.raises(ReconstructionError, match=r"exited with code 3; stderr tail: boom: CUDA out of memory"):
+    with pytest.raises(ReconstructionError, match=r"exited with code 3; output tail: boom: CUDA out of memory"):
         recipe_model(write_recipe(tmp_path, command)).reconstruct(view)
 
 
@@ -244,8 +243,7 @@ def test_a_missing_recipe_file_is_named(tmp_path):
 def test_deployed_recipes_declare_the_paper_costs_and_cannot_run_here(view, monkeypatch):
     for name in ("HY3DGEN_MODELS", "INSTANTMESH_REPO", "TRELLIS_WEIGHTS", "TRIPOSR_WEIGHTS"):
         monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("SCOUT_MODEL_RECIPES", str(DEPLOY_MODELS))
-    models = {model.spec.name: model for model in models_from_env()}
+    models = {model.spec.name: model for model in map(recipe_model, sorted(DEPLOY_MODELS.glob("*.toml")))}
     assert set(models) == set(PAPER_COSTS)
     for name, (latency, memory) in PAPER_COSTS.items():
         spec = models[name].spec

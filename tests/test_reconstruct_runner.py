@@ -110,7 +110,7 @@ def test_builtins_are_listed_with_their_kind():
     for name in BUILTIN:
         assert specs[name].kind is ModelKind.VIEWPOINT_DEPENDENT
         assert specs[name].version and "latency_s" in specs[name].declared_costs
-        assert model_source(name).startswith("scout.reconstruct.")
+        assert model_source(name).factory.startswith("scout.reconstruct.")
 
 
 def test_unknown_model_lists_known_names():
@@ -133,7 +133,7 @@ def test_entry_point_plugins_are_loaded(monkeypatch):
     monkeypatch.setattr(registry.importlib.metadata, "entry_points", fake_entry_points)
     fresh_registry(monkeypatch)
     assert get_model("plugin-box").spec.version == "test"
-    assert model_source("plugin-box") == f"{__name__}:plugin_models"
+    assert model_source("plugin-box").factory == f"{__name__}:plugin_models"
     assert BUILTIN <= {s.name for s in list_models()}
 
 
@@ -195,7 +195,7 @@ def test_success_writes_the_mesh_and_measures_it(test_registered, view, tmp_path
     ("raises", "ReconstructionError: SfM registered 3/24 images"),
     ("empty", "InvalidMeshError: model returned an empty mesh"),
     ("nan", "non-finite vertices"),
-    ("exits", "crashed the worker process (exit code 3)"),
+    ("exits", "crashed the model process (exit code 3)"),
     ("segfaults", "killed by signal SIGSEGV"),
 ])
 def test_failures_are_results(worker, view, tmp_path, behaviour, message):

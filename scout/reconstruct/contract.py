@@ -30,6 +30,10 @@ class ReconstructionError(ScoutError):
     """A model's own recorded failure (e.g. "SfM registered 3/24 images"); the run becomes a failed row."""
 
 
+class ModelTimeoutError(ReconstructionError):
+    """A model (an external command) ran past its own time limit and was killed; the run becomes a timeout row."""
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """What a model is (name, version, kind), what it reads and what it declares it costs."""

@@ -7,21 +7,28 @@ shell string). Placeholders in the arguments are replaced per call:
     {mask}    its object mask (PNG, 0/255)          {camera}  JSON with K, cam_to_world (OpenCV), width, height
     {out}     where the command must write a mesh  {workdir} the call's private temporary directory
     {seed}    the call's integer seed               {env:NAME} the environment variable NAME (must be set)
+    {recipe_dir} the folder of the recipe file      {python}  the interpreter scout runs in (sys.executable)
 
 ``{{`` and ``}}`` stand for literal braces. ``cwd``, ``env`` values and ``requires`` (files that must
-exist, such as weights) take ``{env:NAME}`` only; ``output`` (default ``{workdir}/mesh.ply``) takes
-``{workdir}`` and ``{env:NAME}`` and says where the command leaves its mesh, for tools whose output path
-is fixed by their own layout. The command runs with the recipe's ``env`` added to this process's
-environment, in its own process group (killed whole at the timeout), without a shell.
+exist, such as weights) take ``{env:NAME}`` and ``{recipe_dir}`` only; ``output`` (default
+``{workdir}/mesh.ply``) takes those and ``{workdir}`` and says where the command leaves its mesh, for tools
+whose output path is fixed by their own layout. The command runs with the recipe's ``env`` added to this
+process's environment, in its own process group (killed whole at the timeout), without a shell; its output is
+drained and only its tail kept (a flood fills neither a disk nor memory).
+
+A recipe's identity is its content: the model version is the recipe's ``version`` plus the first 12 hex digits
+of the sha256 of its parsed content (comments and layout aside), so an edited recipe is a new model version.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
 import signal
 import subprocess
+import sys
 import tempfile
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -34,19 +41,26 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from scout.errors import InvalidInputError, MissingResourceError
 from scout.ids import check_model_name
-from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
-from scout.reconstruct.mesh_checks import InvalidMeshError, check_output_mesh
+from scout.reconstruct.contract import (ModelKind, ModelSpec, ModelTimeoutError, ReconstructionError, ViewInput,
+                                        ViewpointModel)
+from scout.reconstruct.mesh_checks import InvalidMeshError, check_face_count, check_output_mesh
+from scout.reconstruct.output_tail import OutputTail
 
 VIEW_PLACEHOLDERS = {"image": ("rgb",), "depth": ("depth",), "mask": ("mask",), "camera": ("K", "cam_to_world"),
                      "out": (), "workdir": (), "seed": ()}
-RECIPES_ENV = "SCOUT_MODEL_RECIPES"  # os.pathsep-separated recipe files or folders, for models_from_env
+COMMAND_PLACEHOLDERS = (*VIEW_PLACEHOLDERS, "recipe_dir", "python")
+RECIPES_ENV = "SCOUT_MODEL_RECIPES"  # os.pathsep-separated recipe files or folders the registry loads
 TIMEOUT_GRACE_S = 15.0  # the spec's limit exceeds the recipe's, so the adapter kills its command group first
-STDERR_TAIL_CHARS = 2000
+VERSION_HASH_CHARS = 12
 _TOKEN = re.compile(r"\{\{|\}\}|\{([^{}]*)\}|[{}]")
 
 
 class RecipeError(InvalidInputError):
     """A model recipe file is unreadable or does not describe a runnable external model."""
+
+
+class RecipeChangedError(RecipeError):
+    """A registered recipe's file no longer has the content (sha256) it was registered with."""
 
 
 def placeholders(template: str) -> list[str]:
@@ -107,6 +121,7 @@ class Recipe(BaseModel):
     resources: dict[str, float] = Field(default_factory=dict)
     requires: tuple[str, ...] = ()
     source: str = "<memory>"
+    sha256: str = ""  # of the parsed content (set by load_recipe); part of the model version
 
     @field_validator("name")
     @classmethod
@@ -133,27 +148,27 @@ class Recipe(BaseModel):
     @field_validator("command")
     @classmethod
     def _command_placeholders(cls, value: tuple[str, ...]) -> tuple[str, ...]:
-        return tuple(_check_placeholders(arg, VIEW_PLACEHOLDERS) for arg in value)
+        return tuple(_check_placeholders(arg, COMMAND_PLACEHOLDERS) for arg in value)
 
     @field_validator("output")
     @classmethod
     def _output_placeholders(cls, value: str) -> str:
-        return _check_placeholders(value, ("workdir",))
+        return _check_placeholders(value, ("workdir", "recipe_dir"))
 
     @field_validator("cwd")
     @classmethod
     def _cwd_placeholders(cls, value: str | None) -> str | None:
-        return None if value is None else _check_placeholders(value, ())
+        return None if value is None else _check_placeholders(value, ("recipe_dir",))
 
     @field_validator("env")
     @classmethod
     def _env_placeholders(cls, value: dict[str, str]) -> dict[str, str]:
-        return {key: _check_placeholders(item, ()) for key, item in value.items()}
+        return {key: _check_placeholders(item, ("recipe_dir",)) for key, item in value.items()}
 
     @field_validator("requires")
     @classmethod
     def _requires_placeholders(cls, value: tuple[str, ...]) -> tuple[str, ...]:
-        return tuple(_check_placeholders(item, ()) for item in value)
+        return tuple(_check_placeholders(item, ("recipe_dir",)) for item in value)
 
     @model_validator(mode="after")
     def _writes_somewhere(self) -> "Recipe":
@@ -169,8 +184,15 @@ class Recipe(BaseModel):
         return tuple(dict.fromkeys(field for name in VIEW_PLACEHOLDERS if name in uses
                                    for field in VIEW_PLACEHOLDERS[name]))
 
+    def model_version(self) -> str:
+        """The recipe's version plus its content hash: editing the recipe makes a new model version."""
+        return f"{self.version}+{self.sha256[:VERSION_HASH_CHARS]}" if self.sha256 else self.version
+
+    def recipe_dir(self) -> str:
+        return str(Path(self.source).resolve().parent) if self.source != "<memory>" else os.getcwd()
+
     def spec(self) -> ModelSpec:
-        return ModelSpec(name=self.name, version=self.version, kind=self.kind, inputs=self.inputs(),
+        return ModelSpec(name=self.name, version=self.model_version(), kind=self.kind, inputs=self.inputs(),
                          declared_costs=dict(self.declared_costs), resources=dict(self.resources),
                          timeout_s=self.timeout_s + TIMEOUT_GRACE_S, description=self.description)
 
@@ -180,19 +202,35 @@ def _field_errors(exc: ValidationError) -> str:
                      for err in exc.errors())
 
 
-def load_recipe(path: str | Path) -> Recipe:
-    """Read and validate one recipe file; every problem raises RecipeError naming the file and field."""
+def content_sha256(data: dict) -> str:
+    """sha256 of a recipe's parsed content in canonical JSON (comments and layout do not count)."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True, ensure_ascii=False).encode()).hexdigest()
+
+
+def load_recipe(path: str | Path, expected_sha256: str | None = None) -> Recipe:
+    """Read and validate one recipe file; every problem raises RecipeError naming the file and field. With
+    ``expected_sha256`` (what a warehouse or a planned cell recorded), a changed file raises RecipeChangedError."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
-        raise RecipeError(f"model recipe {path} does not exist") from exc
+        moved = " (it was registered there: it moved or was deleted)" if expected_sha256 else ""
+        raise RecipeError(f"model recipe {path} does not exist{moved}; put it back, register it where it is now "
+                          f"(`scout models add --recipe NEW_PATH`) or `scout models remove` the model") from exc
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise RecipeError(f"model recipe {path} is not readable TOML: {exc}") from exc
-    if "source" in data:
-        raise RecipeError(f"model recipe {path}: field 'source' is reserved (it records the recipe's file)")
+    for reserved in ("source", "sha256"):
+        if reserved in data:
+            raise RecipeError(f"model recipe {path}: field '{reserved}' is reserved (scout records the file and "
+                              f"its content hash itself)")
+    sha = content_sha256(data)
+    if expected_sha256 is not None and sha != expected_sha256:
+        raise RecipeChangedError(
+            f"model recipe {path} changed since it was registered (sha256 {expected_sha256[:12]}, now {sha[:12]}); "
+            f"to run the new content as a new model version, register it again (`scout models add --recipe "
+            f"{path}`), or restore the file")
     try:
-        return Recipe(**data, source=str(path))
+        return Recipe(**data, source=str(path), sha256=sha)
     except ValidationError as exc:
         raise RecipeError(f"model recipe {path}: {_field_errors(exc)}") from exc
 
@@ -233,11 +271,6 @@ def read_view_files(image: str | Path, camera: str | Path, depth: str | Path | N
     return ViewInput(rgb=rgb, K=K, cam_to_world=cam_to_world, depth=depth_map, mask=mask_map)
 
 
-def _tail(path: Path) -> str:
-    text = path.read_text(errors="replace") if path.exists() else ""
-    return text[-STDERR_TAIL_CHARS:].strip() or "(empty)"
-
-
 class ExternalModel(ViewpointModel):
     """A viewpoint-dependent model run as one external command per view, as its recipe describes."""
 
@@ -248,6 +281,10 @@ class ExternalModel(ViewpointModel):
     def _where(self, field: str) -> str:
         return f"model recipe {self.recipe.source}, field '{field}',"
 
+    def _fixed_values(self) -> dict[str, str]:
+        """Placeholder values that do not change per call."""
+        return {"recipe_dir": self.recipe.recipe_dir(), "python": sys.executable}
+
     def missing_requirements(self, environ: Mapping[str, str] | None = None) -> list[str]:
         """What keeps the model from running: unset variables its ``requires`` name, then absent files."""
         environ = os.environ if environ is None else environ
@@ -255,7 +292,8 @@ class ExternalModel(ViewpointModel):
                         if name.startswith("env:") and name[4:] not in environ})
         if unset:
             return [f"environment variable {name} is not set" for name in unset]
-        paths = [substitute(item, {}, environ, self._where("requires")) for item in self.recipe.requires]
+        paths = [substitute(item, self._fixed_values(), environ, self._where("requires"))
+                 for item in self.recipe.requires]
         return [f"{path} does not exist" for path in paths if not Path(path).exists()]
 
     def reconstruct(self, view: ViewInput, seed: int = 0) -> trimesh.Trimesh:
@@ -269,37 +307,41 @@ class ExternalModel(ViewpointModel):
         environ = dict(os.environ)
         with tempfile.TemporaryDirectory(prefix=f"scout-{self.spec.name}-") as tmp:
             workdir = Path(tmp)
-            values = {"workdir": str(workdir), "seed": str(int(seed)), **write_view_files(view, workdir)}
+            fixed = self._fixed_values()
+            values = {"workdir": str(workdir), "seed": str(int(seed)), **fixed, **write_view_files(view, workdir)}
             values["out"] = substitute(self.recipe.output, values, environ, self._where("output"))
             argv = [substitute(arg, values, environ, self._where("command")) for arg in self.recipe.command]
-            env = {**environ, **{key: substitute(value, {}, environ, self._where(f"env.{key}"))
+            env = {**environ, **{key: substitute(value, fixed, environ, self._where(f"env.{key}"))
                                  for key, value in self.recipe.env.items()}}
-            cwd = None if self.recipe.cwd is None else substitute(self.recipe.cwd, {}, environ, self._where("cwd"))
-            self._run(argv, cwd, env, workdir)
+            cwd = (None if self.recipe.cwd is None
+                   else substitute(self.recipe.cwd, fixed, environ, self._where("cwd")))
+            self._run(argv, cwd, env)
             return self._load_output(Path(values["out"]))
 
-    def _run(self, argv: list[str], cwd: str | None, env: dict[str, str], workdir: Path) -> None:
+    def _run(self, argv: list[str], cwd: str | None, env: dict[str, str]) -> None:
         name, limit = self.spec.name, self.recipe.timeout_s
-        stdout_path, stderr_path = workdir / "stdout.log", workdir / "stderr.log"
         try:
-            with open(stdout_path, "wb") as out, open(stderr_path, "wb") as err:
-                process = subprocess.Popen(argv, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=out,
-                                           stderr=err, process_group=0)
+            process = subprocess.Popen(argv, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                       stderr=subprocess.STDOUT, process_group=0)
         except FileNotFoundError as exc:
             raise MissingResourceError(f"model {name!r} (recipe {self.recipe.source}): cannot start "
                                        f"{argv[0]!r} in cwd {cwd or os.getcwd()}: {exc.strerror}") from exc
         except OSError as exc:
             raise ReconstructionError(f"model {name!r}: cannot start {argv[0]!r}: {exc}") from exc
+        output = OutputTail(process.stdout, name=f"{name}-output")
         try:
             code = process.wait(timeout=limit)
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)  # the command's whole group: it may have started helpers
             process.wait()
-            raise ReconstructionError(f"model {name!r} timed out after {limit:g} s and was killed; "
-                                      f"stderr tail: {_tail(stderr_path)}") from None
+            output.join()
+            raise ModelTimeoutError(f"model {name!r} timed out after {limit:g} s and was killed; "
+                                      f"output tail: {output.text()}") from None
+        output.join()
+        process.stdout.close()
         if code != 0:
             how = f"was killed by signal {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
-            raise ReconstructionError(f"model {name!r} command {how}; stderr tail: {_tail(stderr_path)}")
+            raise ReconstructionError(f"model {name!r} command {how}; output tail: {output.text()}")
 
     def _load_output(self, path: Path) -> trimesh.Trimesh:
         from scout.catalog.mesh_io import read_mesh_file
@@ -309,10 +351,27 @@ class ExternalModel(ViewpointModel):
             raise ReconstructionError(f"model {name!r} exited cleanly but wrote no mesh at {path.name} "
                                       f"(recipe {self.recipe.source}, field 'output')")
         try:
+            check_face_count(ply_face_count(path))
             mesh = read_mesh_file(path)
             return check_output_mesh(mesh)
         except (InvalidInputError, MissingResourceError, InvalidMeshError) as exc:
             raise ReconstructionError(f"model {name!r} wrote an unusable mesh {path.name}: {exc}") from exc
+
+
+def ply_face_count(path: Path) -> int:
+    """The face count a PLY header announces (0 for other formats or an unreadable header), read before loading
+    so that a huge mesh is refused without spending its memory."""
+    if path.suffix.lower() != ".ply":
+        return 0
+    with open(path, "rb") as handle:
+        header = handle.read(4096)
+    for line in header.split(b"\n"):
+        parts = line.split()
+        if parts[:2] == [b"element", b"face"] and len(parts) == 3 and parts[2].isdigit():
+            return int(parts[2])
+        if parts[:1] == [b"end_header"]:
+            break
+    return 0
 
 
 def recipe_model(path: str | Path) -> ExternalModel:
@@ -328,7 +387,11 @@ def recipe_paths(locations: Iterable[str | Path]) -> list[Path]:
     return found
 
 
-def models_from_env() -> list[ExternalModel]:
-    """Registry factory: the models of the recipes that ``$SCOUT_MODEL_RECIPES`` lists (none if unset)."""
-    locations = [item for item in os.environ.get(RECIPES_ENV, "").split(os.pathsep) if item]
-    return [recipe_model(path) for path in recipe_paths(locations)]
+def recipe_env_paths() -> list[Path]:
+    """The recipe files ``$SCOUT_MODEL_RECIPES`` lists (files or folders; none if unset); a listed path that
+    does not exist raises RecipeError naming it."""
+    locations = [Path(item) for item in os.environ.get(RECIPES_ENV, "").split(os.pathsep) if item]
+    missing = [str(p) for p in locations if not p.exists()]
+    if missing:
+        raise RecipeError(f"${RECIPES_ENV} lists {missing}, which do not exist; fix the variable")
+    return recipe_paths(locations)

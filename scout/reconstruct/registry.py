@@ -1,8 +1,10 @@
-"""Models by name: the built-in CPU models, third-party models from the ``scout.models`` entry points,
+"""Models by name: the built-in CPU models, third-party models from the ``scout.models`` entry points, external
+models from recipe files (``$SCOUT_MODEL_RECIPES``, or those a warehouse registered with ``scout models add``),
 and models registered at run time (tests, notebooks).
 
-Every registered model remembers a ``module:attribute`` reference to the factory that made it, so an
-isolated child process (scout.reconstruct.runner) can rebuild the same model from its name.
+Every registered model remembers its source (a ``module:attribute`` factory reference, or a recipe path and its
+content hash), so a planned cell can carry it and a model process on any worker rebuilds the same model from it
+(``build_model``) without the registry or the warehouse.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import importlib.metadata
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 from scout.errors import InvalidInputError, ScoutError
 from scout.reconstruct.contract import Model, ModelSpec, ViewInvariantModel, ViewpointModel
@@ -43,10 +47,33 @@ class PluginLoadError(ScoutError):
     """A ``scout.models`` entry point or factory could not be loaded or returned something that is not a model."""
 
 
+class ModelSourceError(ScoutError):
+    """A model's source cannot be used here: its factory does not import, or its recipe moved or changed."""
+
+
+@dataclass(frozen=True)
+class ModelSource:
+    """Where a model comes from: an importable factory, or a recipe file with the sha256 of its content."""
+
+    factory: str | None = None
+    recipe: str | None = None
+    sha256: str | None = None
+
+    def to_json(self) -> dict[str, str]:
+        return {k: v for k, v in (("factory", self.factory), ("recipe", self.recipe), ("sha256", self.sha256)) if v}
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> "ModelSource":
+        source = ModelSource(data.get("factory"), data.get("recipe"), data.get("sha256"))
+        if bool(source.factory) == bool(source.recipe) or (source.recipe and not source.sha256):
+            raise ModelSourceError(f"a model source names a factory or a recipe with its sha256, got {data!r}")
+        return source
+
+
 @dataclass(frozen=True)
 class _Entry:
     model: Model
-    source: str | None  # "module:attribute" a fresh process can import, or None (lambda, closure)
+    source: ModelSource | None  # None: a lambda or closure no other process can rebuild
     origin: str  # where it came from, for error messages
 
 
@@ -94,8 +121,12 @@ def _factory_reference(factory: Factory) -> str | None:
     return f"{module}:{qualname}"
 
 
-def _add(registry: dict[str, _Entry], factory: Factory, source: str | None, origin: str) -> list[ModelSpec]:
-    models = models_from_factory(factory, origin)
+def _add(registry: dict[str, _Entry], factory: Factory, source: ModelSource | None, origin: str) -> list[ModelSpec]:
+    return _add_models(registry, models_from_factory(factory, origin), source, origin)
+
+
+def _add_models(registry: dict[str, _Entry], models: list[Model], source: ModelSource | None,
+                origin: str) -> list[ModelSpec]:
     for model in models:
         name = model.spec.name
         if name in registry:
@@ -117,7 +148,7 @@ def _load_registry() -> dict[str, _Entry]:
                 raise
             log.warning("built-in model module %s is not installed; its models are unavailable", module_name)
             continue
-        _add(registry, factory, reference, f"built-in {reference}")
+        _add(registry, factory, ModelSource(factory=reference), f"built-in {reference}")
     for entry_point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         origin = f"entry point {entry_point.name} = {entry_point.value} (group {ENTRY_POINT_GROUP})"
         try:
@@ -125,8 +156,23 @@ def _load_registry() -> dict[str, _Entry]:
         except Exception as exc:
             raise PluginLoadError(f"cannot load {origin}: {type(exc).__name__}: {exc}; fix or uninstall "
                                   f"the package that declares it") from exc
-        _add(registry, factory, entry_point.value, origin)
+        _add(registry, factory, ModelSource(factory=entry_point.value), origin)
+    from scout.reconstruct.external import RECIPES_ENV, recipe_env_paths
+
+    for path in recipe_env_paths():
+        _add_recipe(registry, path, None, f"recipe {path} (from ${RECIPES_ENV})")
     return registry
+
+
+def _add_recipe(registry: dict[str, _Entry], path: Path, sha256: str | None, origin: str) -> ModelSpec:
+    from scout.reconstruct.external import ExternalModel, load_recipe
+
+    recipe = load_recipe(path, sha256)
+    source = ModelSource(recipe=str(Path(path).resolve()), sha256=recipe.sha256)
+    known = registry.get(recipe.name)
+    if known is not None and known.source == source:
+        return known.model.spec
+    return _add_models(registry, [ExternalModel(recipe)], source, origin)[0]
 
 
 def _entries() -> dict[str, _Entry]:
@@ -144,7 +190,15 @@ def reload_registry() -> None:
 
 def register_model(factory: Factory) -> list[ModelSpec]:
     """Register the model(s) a factory makes; a module-level factory can also run in isolated children."""
-    return _add(_entries(), factory, _factory_reference(factory), f"register_model({factory!r})")
+    reference = _factory_reference(factory)
+    return _add(_entries(), factory, ModelSource(factory=reference) if reference else None,
+                f"register_model({factory!r})")
+
+
+def register_recipe(path: str | Path, sha256: str | None = None, origin: str | None = None) -> ModelSpec:
+    """Register the external model of a recipe file (again: a no-op); with ``sha256``, the file's content must
+    still have that hash (RecipeChangedError otherwise)."""
+    return _add_recipe(_entries(), Path(path), sha256, origin or f"recipe {path}")
 
 
 def unregister_model(name: str) -> None:
@@ -165,9 +219,38 @@ def get_model(name: str) -> Model:
     return _check_known(name).model
 
 
-def model_source(name: str) -> str | None:
-    """The ``module:attribute`` factory reference of model ``name`` (None if it cannot be re-imported)."""
+def model_source(name: str) -> ModelSource | None:
+    """Where model ``name`` comes from (None if no other process can rebuild it: a lambda or closure)."""
     return _check_known(name).source
+
+
+def model_origin(name: str) -> str:
+    """Where model ``name`` was registered from, in words (built-in, entry point, recipe file)."""
+    return _check_known(name).origin
+
+
+def build_model(name: str, source: ModelSource) -> Model:
+    """Model ``name`` rebuilt from its source in this process (an isolated model process on any worker)."""
+    if source.recipe:
+        from scout.reconstruct.external import ExternalModel, RecipeError, load_recipe
+
+        try:
+            models: list[Model] = [ExternalModel(load_recipe(source.recipe, source.sha256))]
+        except RecipeError as exc:
+            raise ModelSourceError(f"model {name!r}: {exc}") from exc
+        origin = f"recipe {source.recipe}"
+    else:
+        try:
+            factory = load_factory(str(source.factory))
+        except (ImportError, PluginLoadError) as exc:
+            raise ModelSourceError(f"model {name!r}: cannot import its factory {source.factory} here "
+                                   f"({type(exc).__name__}: {exc}); install the package that provides it on "
+                                   f"every worker") from exc
+        models, origin = models_from_factory(factory, source.factory), f"factory {source.factory}"
+    for model in models:
+        if model.spec.name == name:
+            return model
+    raise ModelSourceError(f"{origin} made no model named {name!r} (it made {[m.spec.name for m in models]})")
 
 
 def list_models() -> list[ModelSpec]:

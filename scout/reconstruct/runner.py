@@ -1,24 +1,27 @@
-"""Run model calls in an isolated child process, so a model that hangs or crashes is killed at its
-timeout and recorded as a failure without taking the caller (a Dask worker) down.
+"""Run model calls in an isolated model process, so a model that hangs, crashes, floods its output or eats the
+machine's memory is killed and recorded as a failure without taking the caller (a Dask worker) down.
 
-``IsolatedModelWorker`` keeps one child alive across many calls (a child's start-up, importing numpy,
-trimesh and open3d, costs about a second) and starts a fresh one after a timeout or crash;
-``run_isolated`` is the one-call form. The child rebuilds each model from its registry factory
-reference, validates the output with ``check_output_mesh`` and writes it atomically as PLY.
+``IsolatedModelWorker`` keeps one model process (``python -m scout.reconstruct.serve``, a plain subprocess that
+daemonic Dask workers may start) alive across many calls and batches, and starts a fresh one after a timeout
+or crash; ``run_isolated`` is the one-call form. Calls name the model's source (scout.reconstruct.registry
+.ModelSource), so the model process needs no registry of its own. While a model runs, this side samples the
+memory of the model's whole process tree (an external command included) and the GPU memory of its processes
+where NVML sees a GPU; a tree over ``memory_limit_mb`` is killed.
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
+import select
 import signal
+import subprocess
+import sys
+import tempfile
 import time
-import traceback
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import trimesh
@@ -26,34 +29,79 @@ import trimesh
 from scout.atomic import fsync_dir, write_bytes_atomic
 from scout.errors import InvalidInputError, ScoutError
 from scout.reconstruct.contract import Model, ViewInput, ViewInvariantModel, ViewpointModel
+from scout.reconstruct.frames import FrameDecoder, FrameError, encode_frame
 from scout.reconstruct.mesh_checks import check_output_mesh
-from scout.reconstruct.registry import get_model, load_factory, model_source, models_from_factory
+from scout.reconstruct.output_tail import OutputTail
+from scout.reconstruct.process_tree import GpuMemoryProbe, TreeSampler, kill_tree
+from scout.reconstruct.registry import ModelSource, ModelSourceError, get_model, model_source
 
-Payload = ViewInput | trimesh.Trimesh | str | Path
 Status = Literal["ok", "failed", "timeout"]
+SAMPLE_S = 0.025  # memory sampling period while a model runs
+
+
+@dataclass(frozen=True)
+class ObjectMesh:
+    """A view-invariant model's input by its files: the object's mesh (and texture) as the catalog stores it."""
+
+    mesh_uri: str
+    texture_uri: str | None = None
+    units: str = "m"
+
+
+Payload = ViewInput | trimesh.Trimesh | ObjectMesh | str | Path
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """Outcome of one isolated model call; ``peak_mem_mb`` is NaN when the child died before reporting it."""
+    """Outcome of one isolated model call. ``peak_mem_mb``: the model's process tree, None when unmeasured;
+    ``peak_gpu_mem_mb``: its processes' GPU memory, None where no GPU is visible (never 0 for "unknown")."""
 
     status: Status
     error: str | None
     wall_s: float
-    peak_mem_mb: float
+    peak_mem_mb: float | None
+    peak_gpu_mem_mb: float | None = None
 
 
-def load_payload(payload: Payload) -> ViewInput | trimesh.Trimesh:
-    """The model input a payload stands for: a ViewInput, a mesh, or the path of a ``.npz`` view or mesh file."""
+def load_payload(payload: Payload | dict[str, Any]) -> ViewInput | trimesh.Trimesh:
+    """The model input a payload stands for: a ViewInput, a mesh, an ObjectMesh, the path of a ``.npz`` view or
+    of a mesh file, or the message ``payload_message`` made of one."""
+    if isinstance(payload, dict):
+        if "view_npz" in payload:
+            payload = Path(payload["view_npz"])
+        elif "object" in payload:
+            payload = ObjectMesh(**payload["object"])
+        else:
+            payload = Path(payload["mesh_file"])
     if isinstance(payload, (ViewInput, trimesh.Trimesh)):
         return payload
+    from scout.catalog.mesh_io import load_object_mesh, path_to_uri, read_mesh_file
+
+    if isinstance(payload, ObjectMesh):
+        return load_object_mesh(payload.mesh_uri, payload.texture_uri, payload.units)
     path = Path(str(payload).removeprefix("file://"))
     if path.suffix == ".npz":
         with np.load(path, allow_pickle=False) as arrays:
             return ViewInput.from_arrays({key: arrays[key] for key in arrays.files})
-    from scout.catalog.mesh_io import load_object_mesh, path_to_uri
-
+    if path.suffix == ".glb":  # a mesh handed over by payload_message, textures included, as it was
+        return read_mesh_file(path)
     return load_object_mesh(path_to_uri(path))
+
+
+def payload_message(payload: Payload, folder: Path) -> dict[str, Any]:
+    """What the model process is told to read: files only (a view as .npz, a mesh as .glb), never pickles."""
+    if isinstance(payload, ViewInput):
+        path = folder / "view.npz"
+        np.savez(path, **payload.to_arrays())
+        return {"view_npz": str(path)}
+    if isinstance(payload, trimesh.Trimesh):
+        path = folder / "mesh.glb"
+        payload.export(path)
+        return {"mesh_file": str(path)}
+    if isinstance(payload, ObjectMesh):
+        return {"object": {"mesh_uri": payload.mesh_uri, "texture_uri": payload.texture_uri, "units": payload.units}}
+    path = str(payload).removeprefix("file://")
+    return {"view_npz": path} if path.endswith(".npz") else {"mesh_file": path}
 
 
 def call_model(model: Model, payload: Payload, seed: int = 0) -> trimesh.Trimesh:
@@ -82,89 +130,55 @@ def write_mesh_atomic(mesh: trimesh.Trimesh, out_path: Path) -> None:
     fsync_dir(out_path.parent)
 
 
-def _peak_rss_mb(pid: int | str = "self") -> float:
-    """Peak resident memory (VmHWM) of a live process in MiB, NaN if unreadable."""
-    try:
-        with open(f"/proc/{pid}/status") as status:
-            for line in status:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return math.nan
-
-
-def _reset_peak_rss() -> None:
-    """Reset this process's VmHWM (Linux clear_refs 5) so the next reading is the peak of one call."""
-    try:
-        with open("/proc/self/clear_refs", "w") as handle:
-            handle.write("5")
-    except OSError:
-        pass  # no reset available: readings are the lifetime peak, an upper bound
-
-
-def _error_text(exc: BaseException) -> str:
-    return traceback.format_exception_only(exc)[-1].strip()
-
-
-def _child_main(conn: Connection, threads: int | None) -> None:
-    """Child loop: say ready, then per request (model, source, payload, out_path, seed) say when the model
-    is loaded and answer with the call's outcome, until the pipe closes."""
-    os.setsid()  # own process group, so the parent can kill whatever the model starts too
-    if threads is not None:
-        from threadpoolctl import threadpool_limits
-
-        os.environ["OMP_NUM_THREADS"] = str(threads)  # for OpenMP libraries a model imports later (open3d)
-        threadpool_limits(threads)  # for the BLAS and OpenMP already loaded (numpy, scipy)
-    conn.send(("ready",))
-    models: dict[str, Model] = {}
-    while True:
-        try:
-            name, source, payload, out_path, seed = conn.recv()
-        except EOFError:
-            return
-        try:
-            if name not in models:
-                models.update({m.spec.name: m for m in models_from_factory(load_factory(source), source)})
-            if name not in models:
-                raise InvalidInputError(f"factory {source} made no model named {name!r}")
-        except BaseException as exc:  # a model that cannot even load is that model's failure
-            conn.send(("failed", _error_text(exc), 0.0, _peak_rss_mb()))
-            continue
-        conn.send(("loaded",))
-        _reset_peak_rss()
-        start = time.perf_counter()
-        try:
-            mesh = call_model(models[name], payload, seed)
-            wall_s = time.perf_counter() - start
-            write_mesh_atomic(mesh, Path(out_path))
-            reply = ("ok", None, wall_s, _peak_rss_mb())
-        except BaseException as exc:  # a model's failure of any kind is a result, not the child's end
-            reply = ("failed", _error_text(exc), time.perf_counter() - start, _peak_rss_mb())
-        conn.send(reply)
-
-
 class ModelWorkerError(ScoutError):
-    """The isolated worker process itself could not start (not a model's failure: retry the task)."""
+    """The isolated model process itself could not start (not a model's failure: retry the task)."""
+
+
+class _Ended(Exception):
+    """The model process closed its answers (it died) or sent something that is not a frame."""
+
+
+class _OverMemory(Exception):
+    def __init__(self, mb: float) -> None:
+        self.mb = mb
+
+
+_GPU: list[GpuMemoryProbe | None] = []  # opened once per process: NVML start-up is not free
+
+
+def _gpu_probe() -> GpuMemoryProbe | None:
+    if not _GPU:
+        _GPU.append(GpuMemoryProbe.open())
+    return _GPU[0]
+
+
+def _child_environment() -> dict[str, str]:
+    """This process's environment, with its import path, so the model process imports what this one can."""
+    paths = [os.getcwd() if p == "" else p for p in sys.path]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
 
 
 class IsolatedModelWorker:
-    """A long-lived child process that runs model calls one at a time, restarted after a timeout or crash.
+    """A long-lived model process that runs model calls one at a time, restarted after a timeout or crash.
 
-    Use as a context manager; ``threads`` caps the child's BLAS/OpenMP threads (None leaves them be).
-    Time limits count from the moment the model is loaded in the child, so neither the child's start-up
-    nor a model module's first import eats into a model's ``timeout_s``; loading has its own
-    ``load_timeout_s``.
+    Use as a context manager; ``threads`` caps the process's BLAS/OpenMP threads (None leaves them be);
+    ``memory_limit_mb`` kills a call whose process tree grows past it (a failed row). Time limits count from
+    the moment the model is loaded, so neither start-up nor a model module's first import eats into a model's
+    ``timeout_s``; loading has its own ``load_timeout_s``.
     """
 
-    def __init__(self, threads: int | None = None, start_method: str = "spawn",
-                 startup_timeout_s: float = 300.0, load_timeout_s: float = 300.0) -> None:
-        self._context = multiprocessing.get_context(start_method)
+    def __init__(self, threads: int | None = None, startup_timeout_s: float = 300.0, load_timeout_s: float = 300.0,
+                 memory_limit_mb: float | None = None) -> None:
         self._threads = threads
         self._startup_timeout_s = startup_timeout_s
         self._load_timeout_s = load_timeout_s
-        self._process: multiprocessing.process.BaseProcess | None = None
-        self._conn: Connection | None = None
+        self.memory_limit_mb = memory_limit_mb
+        self._process: subprocess.Popen | None = None
+        self._output: OutputTail | None = None
+        self._decoder = FrameDecoder()
+        self._pending: list[dict[str, Any]] = []
+        self._sampler: TreeSampler | None = None
+        self.starts = 0  # how many model processes this worker has started (tests, benchmarks)
 
     def __enter__(self) -> "IsolatedModelWorker":
         return self
@@ -172,90 +186,180 @@ class IsolatedModelWorker:
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
-    def _ensure_started(self) -> Connection:
-        if self._process is not None and self._process.is_alive() and self._conn is not None:
-            return self._conn
+    @property
+    def pid(self) -> int | None:
+        """The model process's id while one runs."""
+        return self._process.pid if self._process is not None and self._process.poll() is None else None
+
+    def _ensure_started(self) -> None:
+        if self.pid is not None:
+            return
         self._stop()
-        parent_conn, child_conn = self._context.Pipe(duplex=True)
-        self._process = self._context.Process(target=_child_main, args=(child_conn, self._threads),
-                                              name="scout-model-worker", daemon=True)
-        self._process.start()
-        child_conn.close()
-        self._conn = parent_conn
+        argv = [sys.executable, "-m", "scout.reconstruct.serve", "--parent", str(os.getpid())]
+        argv += ["--threads", str(self._threads)] if self._threads is not None else []
+        self._process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                         env=_child_environment(), start_new_session=True)
+        self.starts += 1
+        self._output = OutputTail(self._process.stderr, name="model-process-output")
+        self._decoder, self._pending = FrameDecoder(), []
+        self._sampler = TreeSampler(self._process.pid, _gpu_probe())
         try:
-            ready = parent_conn.poll(self._startup_timeout_s) and parent_conn.recv() == ("ready",)
-        except (EOFError, OSError):
-            ready = False
-        if not ready:
-            exitcode = self._process.exitcode
+            ready = self._receive(self._startup_timeout_s)
+        except _Ended:
+            ready = None
+        if ready is None or ready.get("event") != "ready":
+            detail = self._exit_text()
             self._stop()
-            raise ModelWorkerError(f"the model worker process did not start within {self._startup_timeout_s:g} s "
-                                   f"({_describe_exit(exitcode)}); check that scout imports in a fresh "
-                                   f"interpreter and that the machine is not out of memory")
-        return parent_conn
+            raise ModelWorkerError(f"the model process did not start within {self._startup_timeout_s:g} s "
+                                   f"({detail}); check that `{sys.executable} -m scout.reconstruct.serve` runs "
+                                   f"and that the machine is not out of memory")
+
+    def _receive(self, timeout: float, sample: bool = False) -> dict[str, Any] | None:
+        """The next answer within ``timeout`` s (None if none came), sampling the tree's memory meanwhile."""
+        assert self._process is not None and self._process.stdout is not None
+        fd = self._process.stdout.fileno()
+        deadline = time.monotonic() + timeout
+        while not self._pending:
+            if sample and self._sampler is not None:
+                now = self._sampler.sample()
+                if self.memory_limit_mb is not None and now > self.memory_limit_mb:
+                    raise _OverMemory(now)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            readable, _, _ = select.select([fd], [], [], min(SAMPLE_S, remaining) if sample else remaining)
+            if not readable:
+                continue
+            data = os.read(fd, 65536)
+            if not data:
+                raise _Ended
+            try:
+                self._pending += self._decoder.feed(data)
+            except FrameError as exc:
+                raise _Ended from exc
+        return self._pending.pop(0)
+
+    def _send(self, message: dict[str, Any]) -> None:
+        assert self._process is not None and self._process.stdin is not None
+        try:
+            self._process.stdin.write(encode_frame(message))
+            self._process.stdin.flush()
+        except (BrokenPipeError, OSError) as exc:
+            raise _Ended from exc
+
+    def _exit_text(self) -> str:
+        process = self._process
+        if process is None:
+            return "exit status unknown"
+        try:
+            process.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            return "still running"
+        return _describe_exit(process.returncode)
 
     def _stop(self) -> None:
-        """Kill the child and its process group; reap it."""
-        if self._conn is not None:
-            self._conn.close()
-            self._conn = None
+        """Kill the model process and everything it started; reap it."""
         if self._process is not None:
-            if self._process.is_alive():
-                try:
-                    os.killpg(self._process.pid, signal.SIGKILL)
-                except (ProcessLookupError, PermissionError):
-                    self._process.kill()
-            self._process.join(timeout=5.0)
+            if self._process.poll() is None:
+                kill_tree(self._process.pid)
+            self._process.wait(timeout=10.0)
+            for stream in (self._process.stdin, self._process.stdout):
+                if stream is not None:
+                    try:
+                        stream.close()
+                    except OSError:
+                        pass
+            if self._output is not None:
+                self._output.join(timeout=2.0)
             self._process = None
 
     def close(self) -> None:
-        """Let the child exit (closing the pipe ends its loop), then reap it."""
-        if self._conn is not None:
-            self._conn.close()
-            self._conn = None
-        if self._process is not None:
-            self._process.join(timeout=2.0)
-            self._stop()
+        """Let the model process exit (closing its stdin ends its loop), then reap it."""
+        if self._process is not None and self._process.stdin is not None:
+            try:
+                self._process.stdin.close()
+                self._process.wait(timeout=2.0)
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+        self._stop()
 
     def run(self, model_name: str, payload: Payload, out_path: Path, timeout_s: float | None = None,
-            seed: int = 0) -> RunResult:
-        """Run one model call with a wall-clock limit (None: the model's declared ``timeout_s``)."""
-        spec = get_model(model_name).spec
-        source = model_source(model_name)
+            seed: int = 0, source: ModelSource | None = None) -> RunResult:
+        """Run one model call with a wall-clock limit (None: the model's declared ``timeout_s``). Without
+        ``source`` the model is looked up in this process's registry; with it (a planned cell's), it need not be
+        registered here. A source the model process cannot use raises ModelSourceError (not a model failure)."""
+        if source is None or timeout_s is None:
+            spec = get_model(model_name).spec
+            timeout_s = spec.timeout_s if timeout_s is None else timeout_s
         if source is None:
-            raise InvalidInputError(f"model {model_name!r} was registered from a factory a child process "
-                                    f"cannot import (lambda or closure); register a module-level factory")
-        limit = spec.timeout_s if timeout_s is None else float(timeout_s)
-        conn = self._ensure_started()
+            source = model_source(model_name)
+            if source is None:
+                raise InvalidInputError(f"model {model_name!r} was registered from a factory a model process "
+                                        f"cannot import (lambda or closure); register a module-level factory")
+        with tempfile.TemporaryDirectory(prefix="scout-call-") as tmp:
+            request = {"model": model_name, "source": source.to_json(), "payload": payload_message(payload, Path(tmp)),
+                       "out": str(out_path), "seed": int(seed)}
+            return self._call(model_name, request, float(timeout_s))
+
+    def _call(self, name: str, request: dict[str, Any], limit: float) -> RunResult:
+        self._ensure_started()
+        assert self._output is not None and self._sampler is not None
+        mark = self._output.mark()
         start = time.perf_counter()
         try:
-            conn.send((model_name, source, payload, str(out_path), int(seed)))
-            message = conn.recv() if conn.poll(self._load_timeout_s) else None
-            if message is None:
-                return self._kill_after(f"model {model_name!r} did not load within {self._load_timeout_s:g} s "
-                                        f"and was killed", start)
-            if message[0] == "loaded":
+            self._send(request)
+            answer = self._receive(self._load_timeout_s)
+            if answer is None:
+                return self._kill(f"model {name!r} did not load within {self._load_timeout_s:g} s and was killed",
+                                  start)
+            if answer["event"] == "source_error":
+                raise ModelSourceError(answer["error"])
+            if answer["event"] == "loaded":
+                base_mb = answer.get("rss_mb")
+                self._sampler.reset()
                 start = time.perf_counter()
-                message = conn.recv() if conn.poll(limit) else None
-                if message is None:
-                    return self._kill_after(f"model {model_name!r} exceeded its {limit:g} s limit and was "
-                                            f"killed", start)
-        except (EOFError, OSError):  # the child died: report how it ended
-            process = self._process
-            if process is not None:
-                process.join(timeout=5.0)
+                answer = self._receive(limit, sample=True)
+                if answer is None:
+                    return self._kill(f"model {name!r} exceeded its {limit:g} s limit and was killed; output tail: "
+                                      f"{self._output.text(mark)}", start)
+                return RunResult(answer["status"], answer["error"], float(answer["wall_s"]),
+                                 self._peak_mb(answer, base_mb), self._gpu_mb(answer))
+            return RunResult(answer["status"], answer["error"], float(answer["wall_s"]), None)
+        except _OverMemory as over:
+            return self._kill(f"model {name!r} grew to {over.mb:.0f} MB, over the memory limit of "
+                              f"{self.memory_limit_mb:g} MB, and was killed", start, status="failed")
+        except _Ended:
+            how = self._exit_text()
             self._stop()
-            return RunResult("failed", f"model {model_name!r} crashed the worker process "
-                             f"({_describe_exit(process.exitcode if process else None)})",
-                             time.perf_counter() - start, math.nan)
-        status, error, wall_s, peak = message
-        return RunResult(status, error, float(wall_s), float(peak))
+            hint = " (SIGKILL: the machine may have run out of memory)" if "SIGKILL" in how else ""
+            return RunResult("failed", f"model {name!r} crashed the model process ({how}){hint}; output tail: "
+                             f"{self._output.text(mark)}", time.perf_counter() - start,
+                             self._sampler.peak_rss_mb or None, self._sampler.peak_gpu_mb)
 
-    def _kill_after(self, error: str, start: float) -> RunResult:
-        """Timeout result: read the child's peak memory, then kill it (the next call starts a fresh one)."""
-        peak = _peak_rss_mb(self._process.pid) if self._process is not None else math.nan
+    def _peak_mb(self, answer: dict[str, Any], base_mb: float | None) -> float | None:
+        """The tree's peak: what was sampled here, the model process's own exact peak, and its base plus the
+        largest finished command's exact peak (a command shorter than a sampling period is seen there)."""
+        assert self._sampler is not None
+        command = answer.get("command_peak_mb")
+        readings = [self._sampler.peak_rss_mb or None, answer.get("self_peak_mb"),
+                    base_mb + command if base_mb is not None and command is not None else None]
+        known = [r for r in readings if r is not None and math.isfinite(r)]
+        return max(known) if known else None
+
+    def _gpu_mb(self, answer: dict[str, Any]) -> float | None:
+        assert self._sampler is not None
+        readings = [r for r in (self._sampler.peak_gpu_mb, answer.get("torch_gpu_peak_mb")) if r is not None]
+        return max(readings) if readings else None
+
+    def _kill(self, error: str, start: float, status: Status = "timeout") -> RunResult:
+        """A killed call's result: the peaks seen so far, then the process tree is killed (the next call starts
+        a fresh one)."""
+        assert self._sampler is not None
+        if self.pid is not None:
+            self._sampler.sample()
+        peak, gpu = self._sampler.peak_rss_mb or None, self._sampler.peak_gpu_mb
         self._stop()
-        return RunResult("timeout", error, time.perf_counter() - start, peak)
+        return RunResult(status, error, time.perf_counter() - start, peak, gpu)
 
 
 def _describe_exit(exitcode: int | None) -> str:
@@ -268,6 +372,6 @@ def _describe_exit(exitcode: int | None) -> str:
 
 def run_isolated(model_name: str, payload: Payload, out_path: Path, timeout_s: float | None = None,
                  seed: int = 0) -> RunResult:
-    """One model call in a fresh child process (for many calls, reuse an IsolatedModelWorker)."""
+    """One model call in a fresh model process (for many calls, reuse an IsolatedModelWorker)."""
     with IsolatedModelWorker() as worker:
         return worker.run(model_name, payload, out_path, timeout_s, seed)
