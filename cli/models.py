@@ -1,4 +1,4 @@
-"""`scout models list|add`, `scout metrics list` and `scout reconstruct-one`: the model pool and the metrics."""
+"""`scout models list|add|remove`, `scout metrics list` and `scout reconstruct-one`: the model pool and the metrics."""
 
 from __future__ import annotations
 
@@ -33,31 +33,94 @@ def _measured_costs() -> dict[str, tuple]:
 
 @models_app.command("list")
 def models_list(format: Format = OutputFormat.table) -> None:
-    """Registered models with kind, version, declared costs and (when run) measured median costs."""
-    from scout.reconstruct.registry import list_models
+    """The model pool: kind, version, declared costs, (when run) measured median costs, and where each model comes
+    from (built-in, entry point, recipe file)."""
+    from flows.reconstruct import model_pool
+    from scout.reconstruct.registry import model_origin
+    from warehouse.connect import WarehouseError
 
     measured = _measured_costs()
+    try:
+        pool, _ = model_pool(warehouse(read_only=True))
+    except WarehouseError:  # no warehouse yet: the pool the code and $SCOUT_MODEL_RECIPES define
+        pool, _ = model_pool(None)
     rows = []
-    for spec in list_models():
+    for spec in pool:
         wall, mem, runs, failures = measured.get(spec.name, (None, None, 0, 0))
         rows.append({"model": spec.name, "kind": spec.kind.value, "version": spec.version,
                      "declared costs": ", ".join(f"{k}={v:g}" for k, v in spec.declared_costs.items()),
-                     "median wall s": wall, "median peak MB": mem, "runs": runs, "failed": failures})
+                     "median wall s": wall, "median peak MB": mem, "runs": runs, "failed": failures,
+                     "source": model_origin(spec.name)})
     print_listing(pa.Table.from_pylist(rows), format, "models",
                   {"median wall s": "{:.3f}".format, "median peak MB": "{:.0f}".format})
 
 
 @models_app.command("add")
-def models_add(recipe: Path = typer.Option(..., "--recipe", help="An external-model recipe (deploy/models/*.toml).")) -> None:
-    """Register an external-command model from a recipe in the warehouse (it runs where its needs are met)."""
+def models_add(name: Optional[str] = typer.Argument(None, help="A model taken out with `scout models remove`."),
+               recipe: Optional[Path] = typer.Option(None, "--recipe",
+                                                     help="An external-model recipe (deploy/models/*.toml).")) -> None:
+    """Put a model in the pool of every later command and process: an external model from a recipe (the warehouse
+    keeps its path and content hash; an edited recipe added again is a new version), or a removed model back."""
     from flows.reconstruct import model_rows
-    from scout.reconstruct.external import recipe_model
+    from scout.errors import InvalidInputError
+    from scout.reconstruct.registry import model_source, register_recipe
+    from warehouse.pool import restore_model, stored_versions
 
-    model = recipe_model(recipe)
-    rows = model_rows([model.spec])
-    rows[0]["recipe"] = {"path": str(recipe.resolve())}
-    warehouse().insert("models", rows, on_conflict="update")
-    console.print(f"model {model.spec.name} {model.spec.version} registered from {recipe}")
+    if (name is None) == (recipe is None):
+        raise InvalidInputError("name a removed model (`scout models add NAME`) or a recipe (`scout models add "
+                                "--recipe FILE`), not both or neither")
+    wh = warehouse()
+    if recipe is None:
+        _check_in_code_or_warehouse(wh, name)
+        back = restore_model(wh, name)
+        console.print(f"model {name} is back in the pool" if back else f"model {name} is already in the pool")
+        return
+    spec = register_recipe(recipe.resolve())
+    known = dict(stored_versions(wh, spec.name))
+    wh.insert("models", model_rows([spec], added=True), on_conflict="update")
+    restore_model(wh, spec.name)
+    if spec.version in known:
+        console.print(f"model {spec.name} version {spec.version} from {recipe} is already registered "
+                      f"({known[spec.version]} reconstructions stored)")
+    else:
+        older = f"; earlier versions {sorted(known)} keep their rows" if known else ""
+        console.print(f"model {spec.name} version {spec.version} registered from {recipe} (content sha256 "
+                      f"{model_source(spec.name).sha256[:12]}...): every later command runs it{older}")
+
+
+def _check_in_code_or_warehouse(wh, name: str) -> None:
+    from scout.errors import InvalidInputError
+    from warehouse.pool import removed_models, stored_versions
+
+    if name not in removed_models(wh) and not stored_versions(wh, name):
+        from scout.reconstruct.registry import get_model
+
+        try:
+            get_model(name)
+        except InvalidInputError:
+            raise InvalidInputError(f"unknown model {name!r}: nothing to put back; add an external model with "
+                                    f"`scout models add --recipe FILE`") from None
+
+
+@models_app.command("remove")
+def models_remove(name: str = typer.Argument(..., help="The model to take out of the pool.")) -> None:
+    """Take a model out of the pool: later runs neither compute nor train on it; its stored reconstructions and
+    scores stay (queryable in the tables), and `scout models add NAME` puts it back."""
+    from flows.reconstruct import model_pool
+    from scout.errors import InvalidInputError
+    from warehouse.pool import remove_model, removed_models, stored_versions
+
+    wh = warehouse()
+    if name in removed_models(wh):
+        console.print(f"model {name} is already out of the pool")
+        return
+    pool, _ = model_pool(wh)
+    if name not in {s.name for s in pool} and not stored_versions(wh, name):
+        raise InvalidInputError(f"unknown model {name!r}; the pool is {sorted(s.name for s in pool)}")
+    remove_model(wh, name)
+    kept = sum(n for _, n in stored_versions(wh, name))
+    console.print(f"model {name} is out of the pool; its {kept} stored reconstructions stay in the warehouse "
+                  f"(`scout models add {name}` puts it back)")
 
 
 @metrics_app.command("list")

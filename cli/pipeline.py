@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from cli.context import State, console
+from cli.context import State, console, warehouse
 from cli.options import DaskAddress, Workers, parse_routers, parse_seeds, split_list
 
 app = typer.Typer()
@@ -31,7 +31,7 @@ def check_config(config) -> None:
     unknown = sorted(set(config.stages) - set(STAGES))
     if unknown:
         raise InvalidInputError(f"unknown stages {unknown}; choose from {', '.join(STAGES)}")
-    select_models(config.models)
+    select_models(config.models, warehouse())  # the warehouse's pool: recipes it registered, minus removed models
     check_metrics([*(config.metrics or []), *config.eval_metrics, config.train_metric])
     check_routers(config.routers or [])
 

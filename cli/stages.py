@@ -51,16 +51,23 @@ def reconstruct(
     models: Optional[str] = typer.Option(None, help="Comma-separated model names (default: every registered model)."),
     dataset: Dataset = None,
     retry_failed: bool = typer.Option(False, "--retry-failed", help="Also rerun cells whose last run failed."),
+    missing_resources: str = typer.Option(
+        "skip", "--missing-resources",
+        help="skip (with a warning) or stop, when no connected Dask worker offers a resource a model declares "
+             "(e.g. GPU=1)."),
     dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
-    """Run every model on every view (and every view-invariant model on every object) that lacks a row."""
+    """Run every model of the pool on every view (and every view-invariant model on every object) that lacks a
+    row; models that declare resources run only on workers that offer them."""
     from flows.checks import check_dataset
-    from flows.reconstruct import plan_reconstruct, reconstruct_flow, select_models
+    from flows.reconstruct import MISSING_RESOURCES, plan_reconstruct, reconstruct_flow, select_models
     from flows.run import run_flow
 
+    if missing_resources not in MISSING_RESOURCES:
+        raise typer.BadParameter(f"use one of {', '.join(MISSING_RESOURCES)}", param_hint="--missing-resources")
     names = split_list(models) if models else None
-    specs = select_models(names)
     wh = warehouse()
+    specs = select_models(names, wh)
     check_dataset(wh, dataset)
     cells = plan_reconstruct(wh, specs, dataset, retry_failed)
     if not cells:
@@ -68,7 +75,7 @@ def reconstruct(
         return
     console.print(f"reconstruct: {len(cells)} cells missing")
     print_stage_summary(run_flow(reconstruct_flow, State.data_dir, dask_address, workers, models=names,
-                                 dataset=dataset, retry_failed=retry_failed))
+                                 dataset=dataset, retry_failed=retry_failed, missing_resources=missing_resources))
 
 
 @app.command()
@@ -149,13 +156,22 @@ def train(
     router: str = typer.Option("scout", help="Router name (scout, scout-nodc, zooter, routerdc, mlp, mf, knn, lr, mean, always:<model>)."),
     dataset: Dataset = None,
     extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    inputs: Optional[str] = typer.Option(
+        None, help="What the robot can give the router: rgb, rgb,mask, ... (default: every input the views have; "
+                   "`scout route` then needs each of them)."),
     out: Optional[Path] = typer.Option(None, help="Artifact directory (default: artifacts/routers/<run_id>)."),
     seed: int = typer.Option(0, help="Training seed."),
 ) -> None:
     """Train one router on the whole score matrix and save it as a safe artifact (computing missing features
-    first)."""
+    first); the artifact records which inputs its features read."""
     from flows.checks import check_training_folds
 
+    if inputs is not None:
+        from scout.features.inputs import parse_inputs
+        from scout.features.registry import get_extractor
+        from scout.features.restricted import restricted_name
+
+        extractor = get_extractor(restricted_name(extractor, parse_inputs(inputs))).name
     wh = warehouse()
     check_training_inputs(wh, metric, [router], dataset, extractor)
     check_training_folds(wh, metric, dataset, router)
@@ -168,7 +184,8 @@ def train(
     *computed, summary = run_flows(State.data_dir, stages, None, 1)
     for features_summary in computed:
         print_stage_summary(features_summary)
-    console.print(f"train: {router} on {metric} -> {summary['artifact']} (run {summary['run_id']})")
+    console.print(f"train: {router} on {metric} -> {summary['artifact']} (run {summary['run_id']}; features "
+                  f"{extractor} read {', '.join(summary.get('inputs') or ['unrecorded inputs'])})")
 
 
 @app.command()

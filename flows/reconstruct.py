@@ -1,8 +1,10 @@
-"""Flow `reconstruct`: plan the missing (view, model) and (object, view-invariant model) cells, run them
-per object on Dask (honouring declared resources such as GPU=1), insert the rows in one transaction."""
+"""Flow `reconstruct`: plan the missing (view, model) and (object, view-invariant model) cells of the pool, run
+them per object on Dask (on workers that offer the resources a model declares, such as GPU=1), insert the rows
+of each finished batch."""
 
 from __future__ import annotations
 
+import logging
 import time
 from collections import defaultdict
 from contextlib import nullcontext
@@ -16,33 +18,75 @@ from schemas.rows import ModelRow
 from scout.errors import InvalidInputError
 from scout.ids import recon_id
 from scout.reconstruct.contract import ModelKind, ModelSpec
-from scout.reconstruct.registry import list_models
+from scout.reconstruct.registry import list_models, model_source, register_recipe
 from tasks.reconstruct import reconstruct_object_cells
 from warehouse import Warehouse
 from warehouse.lookups import object_views, valid_objects
 from warehouse.plan import plan_missing_reconstructions
+from warehouse.pool import registered_recipes, removed_models
+
+MISSING_RESOURCES = ("skip", "stop")
+log = logging.getLogger("scout.progress")
 
 
-def select_models(names: list[str] | None) -> list[ModelSpec]:
-    specs = {s.name: s for s in list_models()}
+class MissingResourceWorkersError(InvalidInputError):
+    """Planned cells need a Dask resource that no connected worker offers (and the run was told to stop)."""
+
+
+def model_pool(wh: Warehouse | None) -> tuple[list[ModelSpec], set[str]]:
+    """(the pool, the removed models): every registered model (built-ins, entry points, $SCOUT_MODEL_RECIPES and
+    the recipes ``wh`` registered, each checked against its recorded hash) but those ``wh`` took out."""
+    if wh is None:
+        return list_models(), set()
+    for _, _, path, sha256 in registered_recipes(wh):
+        register_recipe(path, sha256, origin=f"recipe {path} (registered in {wh.path})")
+    removed = removed_models(wh)
+    return [s for s in list_models() if s.name not in removed], removed
+
+
+def select_models(names: list[str] | None, wh: Warehouse | None = None) -> list[ModelSpec]:
+    """The named models of the pool (every one when ``names`` is empty)."""
+    pool, removed = model_pool(wh)
+    specs = {s.name: s for s in pool}
     if not names:
         return list(specs.values())
+    gone = sorted(set(names) & removed)
+    if gone:
+        raise InvalidInputError(f"models {gone} were taken out of the pool (`scout models remove`); put them back "
+                                f"with `scout models add NAME` (or `--recipe FILE`) first")
     unknown = sorted(set(names) - set(specs))
     if unknown:
         raise InvalidInputError(f"unknown models {unknown}; known: {sorted(specs)} (see `scout models list`)")
     return [specs[n] for n in names]
 
 
-def model_rows(specs: list[ModelSpec]) -> list[dict]:
-    return [ModelRow(model=s.name, model_version=s.version, kind=s.kind.value, inputs=list(s.inputs),
-                     declared_costs=s.declared_costs, resources=s.resources,
-                     recipe=getattr(s, "recipe", None)).to_row() for s in specs]
+def model_rows(specs: list[ModelSpec], added: bool = False) -> list[dict]:
+    """models rows; a recipe model's row records the recipe's path and content hash (``added``: registered with
+    `scout models add`, so later commands load it from the warehouse)."""
+    rows = []
+    for s in specs:
+        source = model_source(s.name)
+        recipe = ({"path": source.recipe, "sha256": source.sha256, "added": added}
+                  if source is not None and source.recipe else None)
+        rows.append(ModelRow(model=s.name, model_version=s.version, kind=s.kind.value, inputs=list(s.inputs),
+                             declared_costs=s.declared_costs, resources=s.resources, recipe=recipe).to_row())
+    return rows
+
+
+def _source_of(spec: ModelSpec) -> dict:
+    source = model_source(spec.name)
+    if source is None:
+        raise InvalidInputError(f"model {spec.name!r} was registered from a lambda or closure, which a model "
+                                f"process on a worker cannot rebuild; register a module-level factory")
+    return source.to_json()
 
 
 def plan_reconstruct(wh: Warehouse, specs: list[ModelSpec], dataset: str | None = None,
                      retry_failed: bool = False) -> list[dict]:
-    """Every expected cell without a stored row (or with a failed one, when retrying)."""
+    """Every expected cell without a stored row (or with a failed one, when retrying); each carries its model's
+    source and resources, so a worker needs neither registry nor warehouse to run it."""
     views_of = object_views(wh, dataset)
+    sources = {spec.name: _source_of(spec) for spec in specs}
     expected = []
     for obj in valid_objects(wh, dataset):
         object_id = obj["object_id"]
@@ -50,31 +94,79 @@ def plan_reconstruct(wh: Warehouse, specs: list[ModelSpec], dataset: str | None 
             continue
         for spec in specs:
             if spec.kind == ModelKind.VIEW_INVARIANT:
-                sources = [(object_id, None)]
+                inputs = [(object_id, None)]
             else:
-                sources = [(v["view_id"], v) for v in views_of[object_id]]
-            expected += [{"recon_id": recon_id(source_id, spec.name, spec.version), "object_id": object_id,
+                inputs = [(v["view_id"], v) for v in views_of[object_id]]
+            expected += [{"recon_id": recon_id(input_id, spec.name, spec.version), "object_id": object_id,
                           "model": spec.name, "model_version": spec.version, "timeout_s": spec.timeout_s,
-                          "view": view, "resources": spec.resources} for source_id, view in sources]
+                          "view": view, "resources": spec.resources, "source": sources[spec.name]}
+                         for input_id, view in inputs]
     return plan_missing_reconstructions(wh, expected, retry_failed)
 
 
 def batches(cells: list[dict]) -> list[tuple[str, dict, list[dict]]]:
-    """One batch per (object, resource set): CPU models of an object share one isolated worker."""
+    """One batch per (object, resource set): CPU models of an object share one task."""
     grouped: dict[tuple, list[dict]] = defaultdict(list)
     for cell in cells:
         grouped[(cell["object_id"], tuple(sorted(cell["resources"].items())))].append(cell)
     return [(oid, dict(res), group) for (oid, res), group in grouped.items()]
 
 
+def connected_worker_resources() -> list[dict[str, float]] | None:
+    """The resources each worker of this flow's Dask cluster offers, or None when the flow runs without Dask."""
+    from prefect.context import get_run_context
+
+    client = getattr(getattr(get_run_context(), "task_runner", None), "client", None)
+    if client is None or not hasattr(client, "scheduler_info"):
+        return None
+    return [dict(info.get("resources") or {}) for info in client.scheduler_info(n_workers=-1)["workers"].values()]
+
+
+def unplaceable(cells: list[dict], offered: list[dict[str, float]]) -> dict[tuple, list[str]]:
+    """(resource, amount) pairs no worker offers -> the models whose cells need them."""
+    missing: dict[tuple, set[str]] = defaultdict(set)
+    for cell in cells:
+        needs = cell["resources"]
+        if needs and not any(all(w.get(k, 0) >= v for k, v in needs.items()) for w in offered):
+            missing[tuple(sorted(needs.items()))].add(cell["model"])
+    return {need: sorted(models) for need, models in missing.items()}
+
+
+def placement_message(missing: dict[tuple, list[str]]) -> str:
+    parts = [f"models {models} need {', '.join(f'{k}={v:g}' for k, v in need)}" for need, models in missing.items()]
+    flags = " ".join(f"--resources {','.join(f'{k}={v:g}' for k, v in need)}" for need in missing)
+    return (f"no connected Dask worker offers what {'; '.join(parts)}; start such a worker (`dask worker "
+            f"tcp://SCHEDULER:8786 {flags}`) and pass --dask-address tcp://SCHEDULER:8786")
+
+
+def place_cells(cells: list[dict], on_missing: str) -> tuple[list[dict], int]:
+    """(the cells some connected worker can run, how many were skipped); ``on_missing="stop"`` raises instead of
+    skipping, so a stage never waits for a worker that does not exist."""
+    if on_missing not in MISSING_RESOURCES:
+        raise InvalidInputError(f"--missing-resources must be one of {MISSING_RESOURCES}, got {on_missing!r}")
+    offered = connected_worker_resources()
+    if offered is None or not any(c["resources"] for c in cells):
+        return cells, 0
+    missing = unplaceable(cells, offered)
+    if not missing:
+        return cells, 0
+    message = placement_message(missing)
+    if on_missing == "stop":
+        raise MissingResourceWorkersError(message)
+    blocked = {tuple(sorted(c["resources"].items())) for c in cells} & set(missing)
+    kept = [c for c in cells if tuple(sorted(c["resources"].items())) not in blocked]
+    log.warning(f"reconstruct: skipping {len(cells) - len(kept)} cells: {message}")
+    return kept, len(cells) - len(kept)
+
+
 @flow(name="reconstruct", log_prints=True)
 def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: str | None = None,
-                     retry_failed: bool = False, seed: int = 0) -> dict:
+                     retry_failed: bool = False, seed: int = 0, missing_resources: str = "skip") -> dict:
     start = time.perf_counter()
     wh = Warehouse(Path(data_dir))
-    specs = select_models(models)
+    specs = select_models(models, wh)
     wh.insert("models", model_rows(specs))
-    cells = plan_reconstruct(wh, specs, dataset, retry_failed)
+    cells, skipped = place_cells(plan_reconstruct(wh, specs, dataset, retry_failed), missing_resources)
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
     futures, labels, units = [], [], []
     for object_id, resources, group in sorted(batches(cells), key=lambda b: -len(b[2])):  # longest first
@@ -82,13 +174,15 @@ def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: st
             futures.append(reconstruct_object_cells.submit(objects[object_id], group, str(wh.artifacts_dir), seed))
         labels.append(f"{objects[object_id]['name']} ({len(group)} cells)")
         units.append(len(group))
-    failed = 0
+    failed_rows = returned = 0
 
     def store(rows: list[dict]) -> int:
-        nonlocal failed
-        failed += sum(r["status"] != "ok" for r in rows)
+        nonlocal failed_rows, returned
+        failed_rows += sum(r["status"] != "ok" for r in rows)
+        returned += len(rows)
         return wh.insert("reconstructions", rows, on_conflict="update" if retry_failed else "nothing")
 
     changed, failures = drain(futures, labels, store, "reconstruct", units)
+    failed = failed_rows + len(cells) - returned  # failed rows, and the cells of batches that raised
     return {"stage": "reconstruct", "computed": changed, "failed": failed, "failures": failures,
-            "cells_failed": failed, "seconds": round(time.perf_counter() - start, 2)}
+            "cells_failed": failed_rows, "skipped": skipped, "seconds": round(time.perf_counter() - start, 2)}

@@ -28,10 +28,10 @@ def train_flow(data_dir: str, metric: str, router: str = "scout", dataset: str |
     run_id = "run_" + stable_hash("train", router, metric, dataset, ext_name, ext_version, fingerprint, seed)
     target = Path(out) if out else wh.artifacts_dir / "routers" / run_id
     if router_run_exists(wh, run_id) and (target / "router.json").is_file():
-        return {"stage": "train", "computed": 0, "skipped": 1, "failed": 0, "run_id": run_id,
+        return {"stage": "train", "computed": 0, "skipped": 1, "failed": 0, "run_id": run_id, "inputs": data.inputs,
                 "artifact": str(target), "seconds": round(time.perf_counter() - start, 2)}
     row = train_router_task.submit(data, router, metric, run_id, dataset, fingerprint, model_costs(wh, data.models),
                                    str(target.resolve()), seed, profile).result()
     wh.insert("router_runs", [row], on_conflict="update")
     return {"stage": "train", "computed": 1, "failed": 0, "run_id": run_id, "artifact": str(target),
-            "seconds": round(time.perf_counter() - start, 2)}
+            "inputs": data.inputs, "seconds": round(time.perf_counter() - start, 2)}

@@ -114,6 +114,12 @@ class ModelRow(Row):
     registered_at: datetime = db_default()
 
 
+class ModelRemovalRow(Row):
+    TABLE, KEY = "model_removals", ("model",)
+    model: str
+    removed_at: datetime = db_default()
+
+
 class ReconstructionRow(Row):
     TABLE, KEY = "reconstructions", ("recon_id",)
     recon_id: str
@@ -126,8 +132,9 @@ class ReconstructionRow(Row):
     mesh_uri: str | None = None
     mesh_sha256: str | None = None
     wall_s: float | None = None
-    peak_mem_mb: float | None = None
+    peak_mem_mb: float | None = None  # the model's whole process tree
     created_at: datetime = db_default()
+    peak_gpu_mem_mb: float | None = None  # None where no GPU was visible (migration 0007)
 
     @field_validator("error")
     @classmethod
@@ -179,6 +186,7 @@ class FeatureRow(Row):
     dim: int
     vector: list[float]
     created_at: datetime = db_default()
+    inputs: list[str] | None = None  # what the extractor read: rgb, mask, depth, elevation (migration 0007)
 
     @model_validator(mode="after")
     def _dim_is_the_length(self) -> FeatureRow:
@@ -246,5 +254,5 @@ class EvaluationChoiceRow(Row):
 
 
 ROW_MODELS: dict[str, type[Row]] = {model.TABLE: model for model in (
-    DatasetRow, ObjectRow, ViewRow, ModelRow, ReconstructionRow, RegistrationRow, MetricRow, ScoreRow, FeatureRow,
+    DatasetRow, ObjectRow, ViewRow, ModelRow, ModelRemovalRow, ReconstructionRow, RegistrationRow, MetricRow, ScoreRow, FeatureRow,
     RouterRunRow, EvaluationRunRow, EvaluationRow, EvaluationCurveRow, EvaluationChoiceRow)}

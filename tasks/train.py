@@ -26,6 +26,7 @@ class ScoreMatrix(Protocol):
     higher_is_better: bool
     extractor: str
     extractor_version: str
+    inputs: list[str] | None
 
 
 def train_router(data: ScoreMatrix, router: str, metric: str, run_id: str, dataset: str | None, fingerprint: str,
@@ -37,7 +38,8 @@ def train_router(data: ScoreMatrix, router: str, metric: str, run_id: str, datas
         data.X, data.S, data.objects, data.categories, data.kinds, data.higher_is_better, seed, names=data.models)
     meta = ArtifactMeta(feature_extractor=data.extractor, feature_extractor_version=data.extractor_version,
                         feature_dim=int(data.X.shape[1]), metric=metric, model_costs=costs,
-                        training_fingerprint=fingerprint, notes={"dataset": dataset, "run_id": run_id})
+                        training_fingerprint=fingerprint, notes={"dataset": dataset, "run_id": run_id},
+                        feature_inputs=data.inputs)
     save_router(fitted, target, meta, overwrite=True)
     return RouterRunRow(
         run_id=run_id, router=router, dataset=dataset or "all", metric=metric, extractor=data.extractor,

@@ -8,17 +8,15 @@ from warehouse.connect import Warehouse
 
 
 def model_costs(wh: Warehouse, models: list[str]) -> dict[str, dict[str, float]]:
-    """``{model: {latency_s, memory_gb, <declared>...}}``; latency of a view-invariant model includes its
-    declared capture time, since the robot waits for the capture too."""
+    """``{model: {latency_s, memory_gb, <declared>...}}``: the declared costs with latency_s and memory_gb as the
+    model_costs view chooses them (measured where measured; its columns latency_from and memory_from say which)."""
     out: dict[str, dict[str, float]] = {}
-    for model, kind, declared, wall, mem in wh.rows(
-            "SELECT model, kind, declared_costs, median_wall_s, median_peak_mem_mb FROM model_costs"):
+    for model, declared, latency, memory in wh.rows(
+            "SELECT model, declared_costs, latency_s, memory_gb FROM model_costs"):
         if model not in models:
             continue
         costs = {k: float(v) for k, v in (json.loads(declared) if declared else {}).items()}
-        measured = float(wall) if wall is not None else costs.get("latency_s", 0.0)
-        costs["latency_s"] = measured + costs.get("capture_s", 0.0)
-        costs["memory_gb"] = float(mem) / 1024.0 if mem is not None else costs.get("gpu_memory_gb", 0.0)
+        costs["latency_s"], costs["memory_gb"] = float(latency), float(memory)
         out[model] = costs
     for model in models:
         out.setdefault(model, {})

@@ -31,6 +31,7 @@ class ScoreMatrix:
     higher_is_better: bool
     extractor: str
     extractor_version: str
+    inputs: list[str] | None = None  # every input the features read (None: unknown, e.g. imported features)
 
 
 def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_version: str,
@@ -58,9 +59,11 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
                                              long["lighting"][i]), "S": {}, "F": {}})
         row["S"][long["model"][i]] = long["value"][i]
         row["F"][long["model"][i]] = long["failed"][i]
-    feats = dict(wh.rows("SELECT view_id, vector FROM features WHERE extractor = ? AND extractor_version = ?",
-                         [extractor, extractor_version]))
+    stored = wh.rows("SELECT view_id, vector, inputs FROM features WHERE extractor = ? AND extractor_version = ?",
+                     [extractor, extractor_version])
+    feats = {view: vector for view, vector, _ in stored}
     keep = [v for v, r in rows.items() if len(r["S"]) == len(names) and v in feats]
+    read = {view: inputs for view, _, inputs in stored}
     if not keep:
         raise InvalidInputError(f"no view has both {extractor} features and {metric} scores for all of {names};"
                                 " run `scout features` and `scout score`")
@@ -74,7 +77,19 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
         elevations=np.asarray([np.nan if rows[v]["meta"][2] is None else rows[v]["meta"][2] for v in keep]),
         lightings=np.asarray([rows[v]["meta"][3] for v in keep]),
         models=list(names), kinds=[kind_of[m] for m in names], higher_is_better=directions == {"higher"},
-        extractor=extractor, extractor_version=extractor_version)
+        extractor=extractor, extractor_version=extractor_version, inputs=_union(read[v] for v in keep))
+
+
+def _union(per_view) -> list[str] | None:
+    """Every input any training view's features read, in canonical order; None if any view's is unknown."""
+    from scout.features.inputs import FEATURE_INPUTS
+
+    seen: set[str] = set()
+    for inputs in per_view:
+        if inputs is None:
+            return None
+        seen.update(inputs)
+    return [name for name in FEATURE_INPUTS if name in seen]
 
 
 def dataset_extractor(wh: Warehouse, dataset: str, extractor: str | None = None) -> tuple[str, str]:

@@ -109,6 +109,8 @@ def load_state_dict_file(path: Path) -> dict[str, torch.Tensor]:
 class BackboneExtractor(Extractor):
     """Features of one registered backbone, loaded from local weights."""
 
+    consumes = ("rgb", "mask")  # the mask composites the object on white; depth and elevation are not read
+
     def __init__(self, spec: BackboneSpec, weights_dir: str | Path | None = None) -> None:
         path = weights_path(spec, weights_dir)
         model = spec.build()
@@ -150,6 +152,8 @@ class BackboneExtractor(Extractor):
 
 class ConcatExtractor(Extractor):
     """Several extractors side by side (the paper concatenated four backbones)."""
+
+    consumes = ("rgb", "mask")
 
     def __init__(self, parts: list[Extractor]) -> None:
         self.parts = parts

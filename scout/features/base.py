@@ -12,11 +12,21 @@ from scout.errors import InvalidInputError, MissingResourceError
 
 
 class Extractor(ABC):
-    """``extract(rgb, mask, depth, camera_elevation)`` -> float32 vector of length ``dim``."""
+    """``extract(rgb, mask, depth, camera_elevation)`` -> float32 vector of length ``dim``; ``consumes`` names the
+    inputs it reads when given (of rgb, mask, depth, elevation)."""
 
     name: str
     version: str
     dim: int
+    consumes: tuple[str, ...] = ("rgb",)
+
+    def consumed(self, image: np.ndarray, mask: np.ndarray | None = None, depth: np.ndarray | None = None,
+                 camera_elevation: float | None = None) -> list[str]:
+        """The inputs ``extract`` reads from one call with these arguments (what a router trained on it needs)."""
+        from scout.features.inputs import FEATURE_INPUTS, given_inputs
+
+        given = given_inputs(np.asarray(image), mask, depth, camera_elevation)
+        return [name for name in FEATURE_INPUTS if name in given and name in self.consumes]
 
     @abstractmethod
     def extract(self, rgb: np.ndarray, mask: np.ndarray | None = None, depth: np.ndarray | None = None,

@@ -192,6 +192,7 @@ class HandcraftedExtractor(Extractor):
     name = "handcrafted"
     version = VERSION
     dim = DIM
+    consumes = ("rgb", "mask", "depth", "elevation")
 
     def extract(self, rgb: np.ndarray, mask: np.ndarray | None = None, depth: np.ndarray | None = None,
                 camera_elevation: float | None = None) -> np.ndarray:

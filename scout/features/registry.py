@@ -1,4 +1,5 @@
-"""Feature extractors by name: ``handcrafted`` or ``backbone:<name>[+<name>...]``."""
+"""Feature extractors by name: ``handcrafted`` or ``backbone:<name>[+<name>...]``, either restricted to some inputs
+with a suffix such as ``[rgb]`` or ``[rgb,mask]`` (scout.features.restricted)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from pathlib import Path
 from scout.errors import InvalidInputError
 from scout.features.base import Extractor
 from scout.features.handcrafted import HandcraftedExtractor
+from scout.features.inputs import parse_inputs
+from scout.features.restricted import RestrictedExtractor, split_restriction
 
 
 class UnknownExtractorError(InvalidInputError):
@@ -15,6 +18,13 @@ class UnknownExtractorError(InvalidInputError):
 
 def get_extractor(name: str, weights_dir: str | Path | None = None) -> Extractor:
     """The extractor called ``name``; backbones load their weights from local files only (see backbone.py)."""
+    base_name, inputs = split_restriction(name)
+    if inputs is not None:
+        base = get_extractor(base_name, weights_dir)
+        allowed = parse_inputs(inputs)
+        if set(base.consumes) <= set(allowed):
+            return base  # the restriction drops nothing this extractor reads
+        return RestrictedExtractor(base, allowed)
     if name == HandcraftedExtractor.name:
         return HandcraftedExtractor()
     from scout.features.backbone import BACKBONES, BackboneExtractor, ConcatExtractor  # lazy: torch for backbones only

@@ -45,6 +45,7 @@ class ArtifactMeta:
     model_costs: dict[str, dict[str, float]] = field(default_factory=dict)
     training_fingerprint: str = ""
     notes: dict[str, Any] = field(default_factory=dict)
+    feature_inputs: list[str] | None = None  # what the extractor read in training (rgb, mask, depth, elevation)
 
 
 @dataclass(frozen=True)

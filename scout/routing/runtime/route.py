@@ -6,8 +6,9 @@ scikit-learn. Costs can be per-model ({"trellis": 0.2}), weights of the
 models' named costs stored in the artifact ({"latency_s": 0.01} or "latency_s=0.01,gpu_memory_gb<=16"),
 an explicit vector in model order, or None (quality only); budgets set +inf where a model breaks
 them. ``extra_scanners`` adds view-invariant methods for this call without retraining (decoupled
-routers only). Masks: pass the object mask when the robot has one; otherwise the handcrafted
-extractor uses the alpha channel or estimates the mask from the background (scout.features.handcrafted).
+routers only). Inputs: the artifact records what its features read in training (rgb, mask, depth,
+elevation); a call that lacks one of them is refused, naming it, since features computed without it are unlike
+any the router saw (a router trained with `scout train --inputs rgb` needs only the image).
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from scout.errors import ArtifactError, InvalidInputError
-from scout.features.base import Extractor
+from scout.features.base import Extractor, read_image
+from scout.features.inputs import HOW_TO_GIVE, given_inputs
 from scout.features.registry import get_extractor
 from scout.routing.base import Router, check_costs, check_features, select_by_utility
 from scout.routing.runtime.artifact import LoadedRouter, load_router
@@ -59,10 +61,23 @@ class RouterRuntime:
     def models(self) -> list[str]:
         return self.router.names
 
+    @property
+    def inputs(self) -> list[str] | None:
+        """What the router's features read in training (None: an artifact from before scout recorded it)."""
+        return self.loaded.meta.feature_inputs
+
     def features(self, image: str | Path | np.ndarray, mask: np.ndarray | None = None,
                  depth: np.ndarray | None = None, camera_elevation: float | None = None) -> np.ndarray:
-        """The 1 x d feature row of one image."""
-        return self.extractor.extract(image, mask=mask, depth=depth, camera_elevation=camera_elevation)[None, :]
+        """The 1 x d feature row of one image; refuses a call lacking an input the router was trained with."""
+        pixels = read_image(image)
+        missing = [name for name in self.inputs or [] if name not in given_inputs(pixels, mask, depth,
+                                                                                   camera_elevation)]
+        if missing:
+            raise InvalidInputError(
+                f"router {self.loaded.path} was trained on features of {', '.join(self.inputs or [])}, but this call "
+                f"gives no {', '.join(missing)}: pass {'; '.join(HOW_TO_GIVE[m] for m in missing)} — or train a "
+                f"router on what the robot has (`scout train --inputs rgb` or `--inputs rgb,mask`)")
+        return self.extractor.extract(pixels, mask=mask, depth=depth, camera_elevation=camera_elevation)[None, :]
 
     def route(self, image: str | Path | np.ndarray, costs: Costs = None, mask: np.ndarray | None = None,
               depth: np.ndarray | None = None, camera_elevation: float | None = None,
