@@ -49,18 +49,22 @@ class DaskProcessCluster:
         self.scheduler: subprocess.Popen | None = None
         self.workers: list[subprocess.Popen] = []
 
-    def _spawn(self, args: list[str], log_name: str) -> subprocess.Popen:
+    def _spawn(self, args: list[str], log_name: str, env: dict[str, str] | None = None) -> subprocess.Popen:
         log = open(self.log_dir / log_name, "wb")
-        return subprocess.Popen([DASK, *args], cwd=REPO, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+        return subprocess.Popen([DASK, *args], cwd=REPO, env={**self.env, **(env or {})}, stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
 
     def start_scheduler(self) -> None:
         self.scheduler = self._spawn(["scheduler", "--host", "127.0.0.1", "--port", str(self.port),
                                       "--no-dashboard"], "scheduler.log")
 
-    def start_worker(self) -> subprocess.Popen:
-        proc = self._spawn(["worker", self.address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
-                           f"worker-{len(self.workers)}.log")
+    def start_worker(self, resources: dict[str, float] | None = None, env: dict[str, str] | None = None
+                     ) -> subprocess.Popen:
+        """One `dask worker` process (``resources`` as its --resources; ``env`` added to its environment)."""
+        args = ["worker", self.address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"]
+        if resources:
+            args += ["--resources", ",".join(f"{k}={v:g}" for k, v in resources.items())]
+        proc = self._spawn(args, f"worker-{len(self.workers)}.log", env)
         self.workers.append(proc)
         return proc
 

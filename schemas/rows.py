@@ -139,7 +139,8 @@ class ReconstructionRow(Row):
     @field_validator("error")
     @classmethod
     def _short_error(cls, value: str | None) -> str | None:
-        return value[-2000:] if value else value
+        """At most 2000 characters: the start (what failed) and the end (the output's last words)."""
+        return value if not value or len(value) <= 2000 else value[:1000] + " [...] " + value[-993:]
 
 
 class RegistrationRow(Row):

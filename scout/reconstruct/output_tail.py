@@ -39,7 +39,7 @@ class OutputTail:
         with self._lock:
             return self.total
 
-    def text(self, since: int = 0, chars: int = 2000) -> str:
+    def text(self, since: int = 0, chars: int = 600) -> str:
         """The last ``chars`` characters written after ``since``, or '(empty)'."""
         with self._lock:
             new = min(self.total - since, len(self._tail))
