@@ -102,7 +102,8 @@ def stage_scaling(objects: int, views: str, size: int) -> None:
     from flows.catalog import add_dataset
     from flows.environment import prefect_api
     from flows.generate import generate_flow
-    from flows.reconstruct import model_rows, reconstruct_flow
+    from flows.pool import model_rows
+    from flows.reconstruct import reconstruct_flow
     from flows.run import run_flow
     from scout.reconstruct.registry import register_recipe
     from warehouse import Warehouse

@@ -35,7 +35,7 @@ def _measured_costs() -> dict[str, tuple]:
 def models_list(format: Format = OutputFormat.table) -> None:
     """The model pool: kind, version, declared costs, (when run) measured median costs, and where each model comes
     from (built-in, entry point, recipe file)."""
-    from flows.reconstruct import model_pool
+    from flows.pool import model_pool
     from scout.reconstruct.registry import model_origin
     from warehouse.connect import WarehouseError
 
@@ -61,7 +61,7 @@ def models_add(name: Optional[str] = typer.Argument(None, help="A model taken ou
                                                      help="An external-model recipe (deploy/models/*.toml).")) -> None:
     """Put a model in the pool of every later command and process: an external model from a recipe (the warehouse
     keeps its path and content hash; an edited recipe added again is a new version), or a removed model back."""
-    from flows.reconstruct import model_rows
+    from flows.pool import model_rows
     from scout.errors import InvalidInputError
     from scout.reconstruct.registry import model_source, register_recipe
     from warehouse.pool import restore_model, stored_versions
@@ -106,7 +106,7 @@ def _check_in_code_or_warehouse(wh, name: str) -> None:
 def models_remove(name: str = typer.Argument(..., help="The model to take out of the pool.")) -> None:
     """Take a model out of the pool: later runs neither compute nor train on it; its stored reconstructions and
     scores stay (queryable in the tables), and `scout models add NAME` puts it back."""
-    from flows.reconstruct import model_pool
+    from flows.pool import model_pool
     from scout.errors import InvalidInputError
     from warehouse.pool import remove_model, removed_models, stored_versions
 

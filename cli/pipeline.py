@@ -25,7 +25,7 @@ def check_config(config) -> None:
     """Unknown stages, models, metrics and routers stop the run before anything starts."""
     from flows.checks import check_metrics, check_routers
     from flows.pipeline import STAGES
-    from flows.reconstruct import select_models
+    from flows.pool import select_models
     from scout.errors import InvalidInputError
 
     unknown = sorted(set(config.stages) - set(STAGES))

@@ -60,7 +60,8 @@ def reconstruct(
     """Run every model of the pool on every view (and every view-invariant model on every object) that lacks a
     row; models that declare resources run only on workers that offer them."""
     from flows.checks import check_dataset
-    from flows.reconstruct import MISSING_RESOURCES, plan_reconstruct, reconstruct_flow, select_models
+    from flows.pool import select_models
+    from flows.reconstruct import MISSING_RESOURCES, plan_reconstruct, reconstruct_flow
     from flows.run import run_flow
 
     if missing_resources not in MISSING_RESOURCES:

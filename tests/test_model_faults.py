@@ -92,7 +92,8 @@ def test_faults_through_the_reconstruct_flow_are_rows_and_a_rerun_completes(reci
                                                                             monkeypatch):
     from flows.catalog import add_dataset
     from flows.generate import generate_flow
-    from flows.reconstruct import model_rows, plan_reconstruct, reconstruct_flow, select_models
+    from flows.pool import model_rows, select_models
+    from flows.reconstruct import plan_reconstruct, reconstruct_flow
     from flows.run import run_flow
     from warehouse import Warehouse
 

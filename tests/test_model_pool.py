@@ -50,7 +50,8 @@ def wh(data_dir, fresh_registry) -> Warehouse:
 
 
 def plan(wh: Warehouse, names: list[str] | None = None) -> list[dict]:
-    from flows.reconstruct import plan_reconstruct, select_models
+    from flows.pool import select_models
+    from flows.reconstruct import plan_reconstruct
 
     registry.reload_registry()  # as a later command or process would start
     return plan_reconstruct(wh, select_models(names, wh))
@@ -118,7 +119,7 @@ def test_recipes_from_the_environment_need_no_warehouse(wh, tmp_path, monkeypatc
 def test_a_removed_model_leaves_the_pool_and_keeps_its_rows(wh):
     lathe = plan(wh, ["lathe"])
     store(wh, lathe)
-    from flows.reconstruct import model_rows, select_models
+    from flows.pool import model_rows, select_models
 
     wh.insert("models", model_rows(select_models(["lathe"], wh)))
     removed = scout(wh.data_dir, "models", "remove", "lathe")

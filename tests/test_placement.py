@@ -59,7 +59,7 @@ def warehouse(cluster, tmp_path_factory):
 
 def add(wh, path: Path) -> str:
     """What `scout models add --recipe` does: the warehouse keeps the recipe; workers get it with each cell."""
-    from flows.reconstruct import model_rows
+    from flows.pool import model_rows
     from scout.reconstruct.registry import register_recipe
 
     spec = register_recipe(path)
