@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from cli.context import State, console
+from cli.context import State, console, warehouse
 from cli.options import DaskAddress, Workers, parse_routers, parse_seeds, split_list
 
 app = typer.Typer()
@@ -25,13 +25,13 @@ def check_config(config) -> None:
     """Unknown stages, models, metrics and routers stop the run before anything starts."""
     from flows.checks import check_metrics, check_routers
     from flows.pipeline import STAGES
-    from flows.reconstruct import select_models
+    from flows.pool import select_models
     from scout.errors import InvalidInputError
 
     unknown = sorted(set(config.stages) - set(STAGES))
     if unknown:
         raise InvalidInputError(f"unknown stages {unknown}; choose from {', '.join(STAGES)}")
-    select_models(config.models)
+    select_models(config.models, warehouse())  # the warehouse's pool: recipes it registered, minus removed models
     check_metrics([*(config.metrics or []), *config.eval_metrics, config.train_metric])
     check_routers(config.routers or [])
 

@@ -34,6 +34,7 @@ class ScoreMatrix:
     extractor: str
     extractor_version: str
     datasets: np.ndarray | None = None  # each view's dataset (the cross-dataset split needs it)
+    inputs: list[str] | None = None  # every input the features read (None: unknown, e.g. imported features)
 
     def routing_data(self, metric: str | None = None) -> RoutingData:
         """The matrix as the evaluation and the appendix analyses take it (scout.routing.evaluation)."""
@@ -72,9 +73,11 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
                                              long["lighting"][i], long["dataset"][i]), "S": {}, "F": {}})
         row["S"][long["model"][i]] = long["value"][i]
         row["F"][long["model"][i]] = long["failed"][i]
-    feats = dict(wh.rows("SELECT view_id, vector FROM features WHERE extractor = ? AND extractor_version = ?",
-                         [extractor, extractor_version]))
+    stored = wh.rows("SELECT view_id, vector, inputs FROM features WHERE extractor = ? AND extractor_version = ?",
+                     [extractor, extractor_version])
+    feats = {view: vector for view, vector, _ in stored}
     keep = [v for v, r in rows.items() if len(r["S"]) == len(names) and v in feats]
+    read = {view: inputs for view, _, inputs in stored}
     if not keep:
         raise DatasetFeaturesError(
             f"no view has both {extractor} features (version {extractor_version}) and {metric} scores for all of "
@@ -90,7 +93,19 @@ def load_training_data(wh: Warehouse, metric: str, extractor: str, extractor_ver
         lightings=np.asarray([rows[v]["meta"][3] for v in keep]),
         models=list(names), kinds=[kind_of[m] for m in names], higher_is_better=directions == {"higher"},
         extractor=extractor, extractor_version=extractor_version,
-        datasets=np.asarray([rows[v]["meta"][4] for v in keep]))
+        datasets=np.asarray([rows[v]["meta"][4] for v in keep]), inputs=_union(read[v] for v in keep))
+
+
+def _union(per_view) -> list[str] | None:
+    """Every input any training view's features read, in canonical order; None if any view's is unknown."""
+    from scout.features.inputs import FEATURE_INPUTS
+
+    seen: set[str] = set()
+    for inputs in per_view:
+        if inputs is None:
+            return None
+        seen.update(inputs)
+    return [name for name in FEATURE_INPUTS if name in seen]
 
 
 def available_extractors(wh: Warehouse, dataset: str | Sequence[str] | None = None) -> list[dict]:
