@@ -7,7 +7,7 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.environment import configure_environment, shared_cluster
+from flows.environment import configure_environment, shared_cluster, writer_session
 from flows.pipeline import PipelineConfig, flow_runs, run_flows
 
 
@@ -20,7 +20,7 @@ def _run(data_dir: str, config: PipelineConfig, dataset: str | None, dask_addres
          workers: int) -> list[dict]:
     configure_environment(Path(data_dir))
     summaries: list[dict] = []
-    with shared_cluster(dask_address, workers) as address:
+    with writer_session(Path(data_dir)), shared_cluster(dask_address, workers) as address:
         run_flows(flow_runs(config, dataset), Path(data_dir), address, summaries.append)
     return summaries
 

@@ -14,6 +14,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from scout.atomic import check_writable, ensure_dir
+
 OFFLINE_ENV = {
     "DO_NOT_TRACK": "1",
     "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
@@ -30,16 +32,36 @@ OFFLINE_ENV = {
 
 
 def configure_environment(data_dir: Path) -> None:
-    """Offline Prefect settings and a Prefect home inside the data directory (set before importing prefect)."""
+    """Offline Prefect settings and a Prefect home inside the data directory (set before importing prefect).
+
+    It creates nothing: every command calls it, and the read-only ones (`sql`, `status`) must not make a data
+    directory; the runs that write create what they need (writer_session, prefect_api)."""
     for key, value in OFFLINE_ENV.items():
         os.environ.setdefault(key, value)
     home = data_dir / "prefect"
-    home.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("PREFECT_HOME", str(home))
     os.environ.setdefault("PREFECT_RESULTS_LOCAL_STORAGE_PATH", str(home / "results"))
     if "dask" in sys.modules:  # dask reads DASK_* variables on import: one imported before these must reread them
         import dask.config
         dask.config.refresh()
+
+
+@contextmanager
+def writer_session(data_dir: Path) -> Iterator[None]:
+    """What every run that writes a data directory holds, from before Prefect or Dask start to its end: its
+    folders checked writable (a read-only folder or a full disk stops it here, naming the path, not after the
+    whole stage ran), scout's writer lock (a second run waits, then stops naming the first), and at the end every
+    row staged while another process held the warehouse stored (or a clear stop saying how to resume)."""
+    from warehouse import Warehouse
+    from warehouse.locks import WriterLock
+
+    data_dir = Path(data_dir).resolve()
+    for folder in (data_dir, data_dir / "artifacts", Path(os.environ.get("PREFECT_HOME", data_dir / "prefect"))):
+        check_writable(folder)
+    with WriterLock(data_dir):
+        yield
+        if (data_dir / "warehouse.duckdb").exists():
+            Warehouse(data_dir, read_only=True).store_staged()
 
 
 @contextmanager
@@ -49,6 +71,7 @@ def prefect_api(data_dir: Path) -> Iterator[str]:
     if os.environ.get("PREFECT_API_URL"):
         yield os.environ["PREFECT_API_URL"]
         return
+    ensure_dir(Path(os.environ["PREFECT_HOME"]))
     from prefect.server.api.server import SubprocessASGIServer
     from prefect.settings import PREFECT_API_URL, temporary_settings
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from flows.environment import configure_environment, dask_task_runner, prefect_api, shared_cluster
+from flows.environment import configure_environment, dask_task_runner, prefect_api, shared_cluster, writer_session
 from flows.stages import STAGES, default, stage
 
 
@@ -56,12 +56,19 @@ def run_flows(runs: list[tuple[str, Callable[..., Any], dict]], data_dir: Path, 
 def run_pipeline(data_dir: Path, config: PipelineConfig, dask_address: str | None = None, workers: int = 2,
                  progress: Callable[[dict], None] = lambda summary: None) -> list[dict]:
     """Run catalog → generate → reconstruct → score → features → train → evaluate → report."""
-    from warehouse import Warehouse
-
     unknown = sorted(set(config.stages) - set(STAGES))
     if unknown:
         raise ValueError(f"unknown pipeline stages {unknown}; choose from {', '.join(STAGES)}")
     configure_environment(data_dir)
+    with writer_session(data_dir):
+        return _run_stages(data_dir, config, dask_address, workers, progress)
+
+
+def _run_stages(data_dir: Path, config: PipelineConfig, dask_address: str | None, workers: int,
+                progress: Callable[[dict], None]) -> list[dict]:
+    """run_pipeline's stages, inside its writer session."""
+    from warehouse import Warehouse
+
     wh = Warehouse(data_dir)
     summaries: list[dict] = []
 

@@ -19,3 +19,7 @@ class MissingResourceError(ScoutError, FileNotFoundError):
 
 class ArtifactError(ScoutError):
     """A stored artifact is missing, foreign or was tampered with."""
+
+
+class StorageError(ScoutError, OSError):
+    """A file or folder cannot be written (disk full, read-only folder); the message names the path."""

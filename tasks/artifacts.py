@@ -17,7 +17,7 @@ import fsspec
 import numpy as np
 from PIL import Image
 
-from scout.atomic import write_bytes_atomic
+from scout.atomic import ensure_dir, write_bytes_atomic
 from scout.ids import check_safe_name
 
 
@@ -27,7 +27,7 @@ class ArtifactStore:
         self.local = urlparse(root).scheme in ("", "file")
         if self.local:
             self.root = Path(urlparse(root).path if root.startswith("file:") else root).resolve()
-            self.root.mkdir(parents=True, exist_ok=True)
+            ensure_dir(self.root)
         else:
             self.root_url = root.rstrip("/")
             self.fs, _ = fsspec.core.url_to_fs(root)
@@ -43,8 +43,8 @@ class ArtifactStore:
         uri = self.uri(*parts)
         if self.local:
             final = self.root.joinpath(*parts)
-            final.parent.mkdir(parents=True, exist_ok=True)
-            write_bytes_atomic(final, data)
+            ensure_dir(final.parent)
+            write_bytes_atomic(final, data)  # a failed write leaves nothing and names the path (StorageError)
         else:
             tmp = f"{uri}.tmp-{uuid.uuid4().hex}"
             self.fs.pipe(tmp, data)

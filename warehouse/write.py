@@ -9,9 +9,11 @@ from typing import Sequence
 import duckdb
 import pyarrow as pa
 
-from schemas.rows import Row
+from schemas.columns import columns as model_columns
+from schemas.rows import ROW_MODELS, Row
 from scout.errors import InvalidInputError
 from warehouse.validate import validate_arrow, validate_rows
+from warehouse.views import check_model_names
 
 Rows = Sequence[Row | dict] | pa.Table
 
@@ -38,13 +40,16 @@ def _to_arrow(rows: list[dict], columns: dict[str, str]) -> pa.Table:
     return pa.Table.from_pylist([{c: _cell(row.get(c), columns[c]) for c in names} for row in rows])
 
 
-def prepare(con: duckdb.DuckDBPyConnection, table: str, rows: Rows) -> pa.Table:
-    """``rows`` checked against the table's model and as an Arrow table of the columns they set."""
-    columns = table_columns(con, table)
+def prepare(table: str, rows: Rows) -> pa.Table:
+    """``rows`` checked against the table's row model, as an Arrow table of the columns they set (no connection:
+    rows are checked before a write lock is taken, and can be staged while another process holds it)."""
+    if table not in ROW_MODELS:
+        raise InvalidInputError(f"unknown warehouse table {table!r}: tables are {sorted(ROW_MODELS)}")
     if isinstance(rows, pa.Table):
         validate_arrow(table, rows)
         return rows
-    return _to_arrow(validate_rows(table, rows), columns)
+    sql_types = {name: col.sql for name, col in model_columns(ROW_MODELS[table]).items()}
+    return _to_arrow(validate_rows(table, rows), sql_types)
 
 
 def insert_rows(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table, on_conflict: str = "nothing") -> int:
@@ -63,18 +68,31 @@ def insert_rows(con: duckdb.DuckDBPyConnection, table: str, data: pa.Table, on_c
     return after - before if on_conflict == "nothing" else data.num_rows
 
 
-def insert_many(con: duckdb.DuckDBPyConnection, batches: dict[str, Rows], on_conflict: str = "nothing"
-                ) -> dict[str, int]:
-    """Insert into several tables in ONE transaction: every row is checked first, then all land or none do."""
+def check_conflict_mode(on_conflict: str) -> None:
     if on_conflict not in ("nothing", "update"):
         raise InvalidInputError(f"on_conflict must be 'nothing' or 'update', not {on_conflict!r}")
-    prepared = {table: prepare(con, table, rows) for table, rows in batches.items()
-                if (rows.num_rows if isinstance(rows, pa.Table) else len(rows))}
+
+
+def insert_prepared(con: duckdb.DuckDBPyConnection, prepared: dict[str, pa.Table], on_conflict: str = "nothing"
+                    ) -> dict[str, int]:
+    """Insert rows already checked by ``prepare`` into several tables in ONE transaction: all land or none do."""
+    check_conflict_mode(on_conflict)
     con.execute("BEGIN TRANSACTION")
     try:
+        if "models" in prepared:
+            check_model_names(con, prepared["models"])
         counts = {table: insert_rows(con, table, data, on_conflict) for table, data in prepared.items()}
         con.execute("COMMIT")
     except Exception:
         con.execute("ROLLBACK")
         raise
     return counts
+
+
+def insert_many(con: duckdb.DuckDBPyConnection, batches: dict[str, Rows], on_conflict: str = "nothing"
+                ) -> dict[str, int]:
+    """Check every row of every table first, then insert them all in one transaction (all or nothing)."""
+    check_conflict_mode(on_conflict)
+    prepared = {table: prepare(table, rows) for table, rows in batches.items()
+                if (rows.num_rows if isinstance(rows, pa.Table) else len(rows))}
+    return insert_prepared(con, prepared, on_conflict)
