@@ -4,7 +4,6 @@ write open (same rows, original kept until verified), and a rewrite killed at an
 
 from __future__ import annotations
 
-import gzip
 import importlib.util
 import os
 import re
@@ -17,14 +16,13 @@ from importlib import resources
 from pathlib import Path
 
 import duckdb
-import pytest
 
+from test_old_warehouse import old  # noqa: F401 (the fixture: a warehouse built by scout's flows, duckdb 2.0 format)
 from warehouse import Warehouse
 from warehouse.connect import apply_migrations, migrations
 from warehouse.views import WIDE_KEYS
 from warehouse.storage import BACKUP_SUFFIX, COPY_SUFFIX, STORAGE_VERSION, digest, storage_version
 
-FIXTURE = Path(__file__).parent / "data" / "old_warehouse.duckdb.gz"  # built by scout's flows, duckdb 2.0 format
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -48,15 +46,6 @@ def packaged_views() -> set[str]:
         if entry.name.endswith(".sql"):
             names |= set(re.findall(r"CREATE OR REPLACE VIEW (\w+)", entry.read_text()))
     return names
-
-
-@pytest.fixture
-def old(tmp_path) -> Path:
-    data_dir = tmp_path / "old"
-    data_dir.mkdir()
-    with gzip.open(FIXTURE) as src, open(data_dir / "warehouse.duckdb", "wb") as dst:
-        shutil.copyfileobj(src, dst)
-    return data_dir
 
 
 def _read(path: Path) -> tuple[str, dict]:
