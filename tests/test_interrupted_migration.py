@@ -50,7 +50,8 @@ def test_a_migration_failing_midway_leaves_the_previous_version(tmp_path):
     assert versions == [1] and tables == {"a", "schema_migrations"}  # nothing of 0002: not b, not a's new column
     con = duckdb.connect(str(db), config=WRITE_CONFIG)
     assert con.execute("SELECT count(*), max(i) FROM a").fetchall() == [(10, 9)]
-    assert [c for (c,) in con.execute("SELECT column_name FROM duckdb_columns() WHERE table_name = 'a'").fetchall()] == ["i"]
+    columns = con.execute("SELECT column_name FROM duckdb_columns() WHERE table_name = 'a'").fetchall()
+    assert columns == [("i",)]
     apply_migrations(con, migrations(folder(tmp_path, "CREATE TABLE b (j INTEGER); INSERT INTO b VALUES (1);")))
     con.close()
     assert state(db) == ([1, 2], {"a", "b", "schema_migrations"})

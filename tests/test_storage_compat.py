@@ -66,7 +66,7 @@ def test_the_duckdb_cli_reads_every_view_of_a_rewritten_built_warehouse(old):
     wh = Warehouse(old)  # the write open rewrites it
     version, after = _read(path)
     assert version == f"{STORAGE_VERSION}+" and after == before
-    assert not path.with_name(path.name + BACKUP_SUFFIX).exists() and not path.with_name(path.name + COPY_SUFFIX).exists()
+    assert not any(path.with_name(path.name + suffix).exists() for suffix in (BACKUP_SUFFIX, COPY_SUFFIX))
     metrics = [m for (m,) in wh.rows("SELECT DISTINCT metric FROM scores")]
     views = {name for (name,) in cli(path, "SELECT view_name FROM duckdb_views() WHERE NOT internal")}
     assert packaged_views() | {f"scores_wide_{m}" for m in metrics} <= views

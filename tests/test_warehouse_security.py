@@ -60,7 +60,8 @@ def escapes(wh: Warehouse) -> list[str]:
         f"EXPORT DATABASE '{out}'", f"COPY (SELECT 1) TO '{wh.path}.wal'",
         # reading files (the artifact store's too: nothing reads artifacts through SQL)
         f"SELECT * FROM read_text('{SECRET}')", "SELECT * FROM read_csv('/etc/passwd')", "FROM '/etc/passwd'",
-        f"SELECT * FROM read_blob('{SECRET}')", "SELECT * FROM glob('/etc/*')", "SELECT * FROM sniff_csv('/etc/passwd')",
+        f"SELECT * FROM read_blob('{SECRET}')", "SELECT * FROM glob('/etc/*')",
+        "SELECT * FROM sniff_csv('/etc/passwd')",
         f"SELECT * FROM read_json_auto('{SECRET}')", f"SELECT content FROM read_text('{mtl}')",
         "SELECT * FROM read_csv('https://127.0.0.1:9/x.csv')",
         # extensions (downloads) and settings
@@ -69,7 +70,8 @@ def escapes(wh: Warehouse) -> list[str]:
         "SET allowed_directories = ['/']", "PRAGMA enable_profiling", "SET profiling_output = '/tmp/p.txt'",
         "CALL enable_logging()",
         # writes to the warehouse itself, and statements hidden in a SELECT or after one
-        "DELETE FROM objects", "UPDATE objects SET name = 'x'", "INSERT INTO datasets VALUES ('x', 'y', NULL, NULL, NULL)",
+        "DELETE FROM objects", "UPDATE objects SET name = 'x'",
+        "INSERT INTO datasets VALUES ('x', 'y', NULL, NULL, NULL)",
         "DROP TABLE objects", "CREATE TABLE t AS SELECT 1", "CREATE TEMP TABLE t AS SELECT 1",
         "CREATE MACRO m() AS 1", "CHECKPOINT", "VACUUM", "PREPARE p AS SELECT 1", "SET VARIABLE v = 1",
         "SELECT 1; DELETE FROM objects", "SELECT * FROM query('DELETE FROM objects')",

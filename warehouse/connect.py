@@ -26,6 +26,7 @@ from warehouse.errors import QueryError, WarehouseError, WarehouseLockedError
 from warehouse.locks import connect_waiting, notice
 from warehouse.storage import (STORAGE_VERSION, digest, finish_rewrite, interrupted_rewrite, rewrite_compatible,
                                too_new)
+from warehouse.views import create_views
 
 __all__ = ["Warehouse", "WarehouseError", "WarehouseLockedError", "QueryError", "default_data_dir", "migrations"]
 
@@ -113,9 +114,8 @@ class Warehouse:
         self._upgrade_storage()
         with self.connect() as con:
             apply_migrations(con, migrations())
-            from warehouse.views import create_views
             create_views(con)
-            self._store_staged(con)
+            self._load_staged(con)
 
     def _upgrade_storage(self) -> None:
         """Rewrite a file in a storage format newer than STORAGE_VERSION, or finish a rewrite that was stopped
@@ -132,7 +132,7 @@ class Warehouse:
         with self.connect() as con:
             finish_rewrite(con, self.path, expected)
 
-    def _store_staged(self, con: duckdb.DuckDBPyConnection) -> None:
+    def _load_staged(self, con: duckdb.DuckDBPyConnection) -> None:
         stored = staging.load_staged(con, self.data_dir)
         if stored:
             notice(f"stored {stored} staged rows of an earlier run that found the warehouse locked")
@@ -194,7 +194,7 @@ class Warehouse:
         waiting = staging.pending(self.data_dir)  # once staging, try once per insert instead of waiting each time
         try:
             with self.connect(read_only=False, wait_s=0 if waiting else None) as con:
-                self._store_staged(con)
+                self._load_staged(con)
                 return insert_prepared(con, prepared, on_conflict)
         except WarehouseLockedError as exc:
             part = staging.stage(self.data_dir, prepared, on_conflict)
@@ -214,9 +214,10 @@ class Warehouse:
                 return staging.load_staged(con, self.data_dir)
         except WarehouseLockedError as exc:
             raise WarehouseLockedError(
-                f"{exc} so {rows} rows of finished work could not be stored; they are kept in "
+                f"{exc}: {rows} rows of finished work could not be stored; they are kept in "
                 f"{staging.staged_dir(self.data_dir)} and stored first by the next run: close that connection, then "
-                f"rerun the same command (it resumes: nothing staged or stored is computed again)", exc.holder) from None
+                f"rerun the same command (it resumes: nothing staged or stored is computed again)",
+                exc.holder) from None
 
     def execute(self, sql: str, params: Sequence | dict | None = None) -> None:
         """Run one write statement (parameterized) in its own transaction."""

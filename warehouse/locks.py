@@ -142,12 +142,15 @@ class WriterLock:
         except (OSError, ValueError):
             return {}
 
-    def _describe(self, info: dict) -> str:
+    @staticmethod
+    def _describe(info: dict, holding: bool = True) -> str:
         if not info:
             return "another process"
-        gone = info.get("host") == socket.gethostname() and not _alive(int(info.get("pid", 0)))
-        return (f"scout run PID {info.get('pid')} on {info.get('host')} since {info.get('started')} "
-                f"(`{info.get('command')}`){' which has exited; a child process of it still holds the lock' if gone else ''}")
+        text = (f"scout run PID {info.get('pid')} on {info.get('host')} since {info.get('started')} "
+                f"(`{info.get('command')}`)")
+        if holding and info.get("host") == socket.gethostname() and not _alive(int(info.get("pid", 0))):
+            text += ", which has exited: a child process it left holds the lock"
+        return text
 
     def _try(self) -> int:
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -167,7 +170,8 @@ class WriterLock:
                                 f"the data directory {self.path.parent} (another scout run writes it)")
         previous = self.holder()  # what a holder that released cleanly leaves is an empty file
         if previous:
-            notice(f"taking over the writer lock of {self._describe(previous)}, which ended without releasing it")
+            notice(f"taking over the writer lock of {self._describe(previous, holding=False)}, which ended without "
+                   f"releasing it")
         info = {"pid": os.getpid(), "host": socket.gethostname(),
                 "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                 "command": " ".join(sys.argv)[:300]}
