@@ -111,26 +111,25 @@ class Warehouse:
                 raise WarehouseError(f"no warehouse at {self.path}: run `scout init` (or pass --data-dir)")
             return
         self.artifacts_dir.mkdir(parents=True, exist_ok=True)
-        self._upgrade_storage()
         with self.connect() as con:
-            apply_migrations(con, migrations())
-            create_views(con)
-            self._load_staged(con)
-
-    def _upgrade_storage(self) -> None:
-        """Rewrite a file in a storage format newer than STORAGE_VERSION, or finish a rewrite that was stopped
-        after its swap (warehouse/storage.py)."""
-        if not self.path.exists():
-            return
-        with self.connect() as con:
-            if too_new(con):
-                notice(f"rewriting {self.path} at storage version {STORAGE_VERSION} so DuckDB 1.x CLIs can open it")
-                expected = digest(con, con.execute("SELECT current_database()").fetchall()[0][0])
-                rewrite_compatible(con, self.path)
-            elif (expected := interrupted_rewrite(self.path)) is None:
+            if not too_new(con):
+                if (kept := interrupted_rewrite(self.path)) is not None:
+                    finish_rewrite(con, self.path, kept)
+                self._bring_up_to_date(con)
                 return
+            # a file in a newer storage format (warehouse/storage.py): rewritten, then reopened and compared
+            notice(f"rewriting {self.path} at storage version {STORAGE_VERSION} so DuckDB 1.x CLIs can open it")
+            expected = digest(con, con.execute("SELECT current_database()").fetchall()[0][0])
+            rewrite_compatible(con, self.path)
         with self.connect() as con:
             finish_rewrite(con, self.path, expected)
+            self._bring_up_to_date(con)
+
+    def _bring_up_to_date(self, con: duckdb.DuckDBPyConnection) -> None:
+        """Migrations, the named views, and rows an earlier run staged."""
+        apply_migrations(con, migrations())
+        create_views(con)
+        self._load_staged(con)
 
     def _load_staged(self, con: duckdb.DuckDBPyConnection) -> None:
         stored = staging.load_staged(con, self.data_dir)
