@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from flows.environment import configure_environment, dask_task_runner, prefect_api
+from flows.environment import configure_environment, dask_task_runner, prefect_api, writer_session
 from tasks.console import quiet_expected_failures
 
 
@@ -20,7 +20,7 @@ def run_flows(data_dir: Path, stages: Sequence[tuple[Callable[..., Any], dict]],
 
     configure_environment(data_dir)
     quiet_expected_failures()
-    with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
+    with writer_session(data_dir), prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
         return [flow_fn.with_options(task_runner=dask_task_runner(address=address))(data_dir=str(data_dir), **params)
                 for flow_fn, params in stages]
 
