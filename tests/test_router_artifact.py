@@ -20,6 +20,7 @@ from scout.routing.base import InfeasibleCostsError, RetrainRequiredError
 from scout.routing.evaluation.synthetic import synthetic_scores
 from scout.routing.registry import ROUTERS, make_router
 from scout.routing.runtime.artifact import ArtifactMeta, data_fingerprint, load_router, save_router
+from scout.routing.runtime.artifact_checks import write_manifest
 
 torch.set_num_threads(1)
 
@@ -86,10 +87,13 @@ def test_tampered_arrays_are_refused(saved):
         load_router(saved)
 
 
-def _rewrite(path, edit):
+def _rewrite(path, edit, rehash=True):
+    """Edit router.json; ``rehash`` also rewrites the manifest, as someone who knows the format would."""
     document = json.loads((path / "router.json").read_text())
     edit(document)
     (path / "router.json").write_text(json.dumps(document))
+    if rehash:
+        write_manifest(path)
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -231,3 +235,97 @@ def test_registry_model_names_with_configuration_train_and_round_trip(tmp_path, 
     assert loaded.router.names[-1] == "scanner-tsdf@16"
     with pytest.raises(ValueError, match="not a valid model name"):
         router.with_view_invariant("../scanner", 0.01)
+
+
+# ------------------------------------------------------------------------------------ whole-artifact integrity
+@pytest.fixture()
+def costed(tmp_path, data):
+    """A kNN artifact whose models carry declared latencies (model0 the slowest)."""
+    costs = {name: {"latency_s": 30.0 if name == "model0" else 1.0} for name in data.names}
+    meta = ArtifactMeta(feature_extractor="synthetic", feature_extractor_version="0", feature_dim=data.X.shape[1],
+                        metric="dcd", model_costs=costs)
+    return save_router(fitted("knn", data), tmp_path / "costed", meta)
+
+
+def _set_cost(model, value):
+    def edit(d):
+        d["meta"]["model_costs"][model]["latency_s"] = value
+        next(m for m in d["models"] if m["name"] == model)["costs"]["latency_s"] = value
+    return edit
+
+
+def test_an_edited_cost_is_refused_whether_or_not_the_manifest_is_rewritten(costed):
+    """The issue's finding: latency_s = -1000 in router.json was accepted and changed decisions."""
+    assert (costed / "manifest.json").is_file()
+    _rewrite(costed, _set_cost("model0", -1000), rehash=False)
+    with pytest.raises(ArtifactError, match=r"router.json does not match its sha256 in manifest.json"):
+        load_router(costed)
+    write_manifest(costed)  # someone who rewrites the manifest too still meets the field checks
+    with pytest.raises(ArtifactError, match=r"invalid field 'models.0.costs.latency_s'.*finite and >= 0, got -1000"):
+        load_router(costed)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (_set_cost("model1", float("inf")), "finite and >= 0"),
+    (lambda d: d["meta"]["model_costs"]["model1"].update(latency_s=5.0), "differ from meta.model_costs"),
+    (lambda d: d["meta"]["model_costs"].update({"ghost": {"latency_s": 1.0}}), "not in the model list"),
+    (lambda d: d["models"][0].update(name="../../etc"), "not a valid model name"),
+    (lambda d: d["models"][0].update(kind="teleporter"), "invalid field 'models.0.kind'"),
+    (lambda d: d["meta"].update(feature_extractor="x; rm -rf /"), "invalid field 'meta.feature_extractor'"),
+    (lambda d: d["meta"].update(feature_dim=3), "meta.feature_dim is 3"),
+    (lambda d: d.update(arrays_file="../../other.safetensors"), "is not 'arrays.safetensors'"),
+    (lambda d: d["meta"].update(colour="red"), "meta .*colour"),
+])
+def test_every_field_is_validated_on_load(costed, edit, message):
+    _rewrite(costed, edit)
+    with pytest.raises(ArtifactError, match=message):
+        load_router(costed)
+
+
+def _rewrite_arrays(path, change):
+    arrays = load_file(str(path / "arrays.safetensors"))
+    change(arrays)
+    save_file(arrays, str(path / "arrays.safetensors"))
+    _rewrite(path, lambda d: d.update(arrays_sha256=file_sha256(str(path / "arrays.safetensors"))))
+
+
+def test_non_finite_or_misshapen_arrays_are_refused(costed):
+    key = next(k for k, v in load_file(str(costed / "arrays.safetensors")).items() if v.dtype.kind == "f")
+    _rewrite_arrays(costed, lambda a: a[key].reshape(-1).__setitem__(0, np.nan))
+    with pytest.raises(ArtifactError, match="hold NaN or inf"):
+        load_router(costed)
+    _rewrite_arrays(costed, lambda a: a.update({key: np.zeros((2, 3), a[key].dtype)}))
+    with pytest.raises(ArtifactError, match="the arrays do not fit the router"):
+        load_router(costed)
+
+
+def test_manifest_missing_or_pointing_outside_is_refused(costed, tmp_path):
+    manifest = json.loads((costed / "manifest.json").read_text())
+    (costed / "manifest.json").write_text(json.dumps({**manifest, "files": {**manifest["files"],
+                                                                           "../../etc/passwd": "0" * 64}}))
+    with pytest.raises(ArtifactError, match="not a safe path component"):
+        load_router(costed)
+    (costed / "manifest.json").unlink()
+    with pytest.raises(ArtifactError, match="no manifest.json"):
+        load_router(costed)
+
+
+def test_a_pickle_disguised_as_an_artifact_is_never_unpickled(costed, tmp_path):
+    import pickle
+
+    marker = tmp_path / "unpickled"
+
+    class Payload:
+        def __reduce__(self):
+            return (marker.touch, ())
+
+    blob = pickle.dumps(Payload())
+    (costed / "arrays.safetensors").write_bytes(blob)
+    _rewrite(costed, lambda d: d.update(arrays_sha256=file_sha256(str(costed / "arrays.safetensors"))))
+    with pytest.raises(ArtifactError, match="not a readable safetensors file"):
+        load_router(costed)
+    (costed / "router.json").write_bytes(blob)
+    write_manifest(costed)
+    with pytest.raises(ArtifactError, match="not valid JSON"):
+        load_router(costed)
+    assert not marker.exists()

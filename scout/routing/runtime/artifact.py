@@ -1,4 +1,5 @@
-"""Trained-router artifacts: a directory with ``router.json`` and ``arrays.safetensors``; loading never unpickles.
+"""Trained-router artifacts: a directory with ``router.json``, ``arrays.safetensors`` and ``manifest.json`` (the
+sha256 of every file, checked on load with every field of router.json: artifact_checks.py); loading never unpickles.
 
 router.json holds the schema tag, the router name, version and hyper-parameters, the model list
 (name, kind, costs) in column order, the score direction and metric, the feature extractor
@@ -27,9 +28,10 @@ from scout.ids import file_sha256
 from scout.routing.base import Router
 from scout.routing.learners.memo import content_digest
 from scout.routing.registry import UnknownRouterError, router_class
+from scout.routing.runtime.artifact_checks import check_arrays, validate_document, verify_manifest, write_manifest
 
 SCHEMA = "scout.router-artifact"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: manifest.json hashes the whole artifact
 ROUTER_JSON = "router.json"
 ARRAYS_FILE = "arrays.safetensors"
 
@@ -96,6 +98,7 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
         os.fsync(fh.fileno())
     with open(arrays_path, "rb+") as fh:
         os.fsync(fh.fileno())
+    write_manifest(tmp)  # last: it hashes every file written above
     fsync_dir(tmp)
     if path.exists():
         old = path.parent / f".{path.name}.old-{os.getpid()}"
@@ -130,20 +133,19 @@ def load_router(path: str | Path) -> LoadedRouter:
     """Read an artifact directory written by save_router; tampered or foreign artifacts raise ArtifactError."""
     path = Path(path)
     document = _read_document(path)
+    verify_manifest(path, (ROUTER_JSON, ARRAYS_FILE))
+    checked = validate_document(document, path / ROUTER_JSON)
+    if checked.arrays_file != ARRAYS_FILE:
+        raise ArtifactError(f"{path}: arrays file {checked.arrays_file!r} is not {ARRAYS_FILE!r}")
+    arrays_path, state = path / ARRAYS_FILE, document["state"]
     try:
-        arrays_path = path / document["arrays_file"]
-        expected_hash = document["arrays_sha256"]
-        state = document["state"]
         meta = ArtifactMeta(**document["meta"])
-    except (KeyError, TypeError) as exc:
-        raise ArtifactError(f"{path / ROUTER_JSON} lacks required field {exc}; it was not written by save_router") \
-            from exc
-    if arrays_path.parent != path or not arrays_path.is_file():
-        raise ArtifactError(f"{path}: arrays file {document['arrays_file']!r} is missing")
+    except TypeError as exc:  # a field this scout does not know (validate_document passed the known ones)
+        raise ArtifactError(f"{path / ROUTER_JSON}: meta {exc}; it was written by another scout version") from None
     actual_hash = file_sha256(str(arrays_path))
-    if actual_hash != expected_hash:
+    if actual_hash != checked.arrays_sha256:
         raise ArtifactError(f"{arrays_path} has sha256 {actual_hash[:16]}..., but router.json records "
-                            f"{str(expected_hash)[:16]}...: the artifact was modified; retrain or restore it")
+                            f"{checked.arrays_sha256[:16]}...: the artifact was modified; retrain or restore it")
     try:
         cls = router_class(str(state.get("router")))
     except UnknownRouterError as exc:
@@ -153,7 +155,8 @@ def load_router(path: str | Path) -> LoadedRouter:
     except Exception as exc:  # safetensors raises its own error types for malformed files
         raise ArtifactError(f"{arrays_path} is not a readable safetensors file: {exc}") from exc
     router = cls.from_state(state, arrays)
-    listed = [(m.get("name"), m.get("kind")) for m in document.get("models", [])]
+    listed = [(m.name, m.kind) for m in checked.models]
     if listed != [(c.name, c.kind) for c in router.columns]:
         raise ArtifactError(f"{path}: the model list in router.json {listed} does not match the router state")
+    check_arrays(router, arrays, checked.meta, path)
     return LoadedRouter(router=router, meta=meta, path=path)

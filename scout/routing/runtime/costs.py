@@ -4,7 +4,9 @@ c_j = sum_d lambda_d * cost_{j,d} + sum_p lambda_p * prod_{d in p} cost_{j,d}, t
 model j breaks a hard budget (e.g. ``gpu_memory_gb<=16``). Cost names are free-form
 (``latency_s``, ``peak_memory_gb``, ``gpu_memory_gb``, ``capture_s``, ...): whatever the model pool
 declares or the pipeline measured. CLI form: ``latency_s=0.01,gpu_memory_gb=0.1,latency_s*gpu_memory_gb=0.001,
-gpu_memory_gb<=16``; an explicit per-model vector uses model names as keys: ``trellis=0.2,hunyuan=inf``.
+gpu_memory_gb<=16``; an explicit per-model vector uses model names as keys: ``trellis=0.2,hunyuan=inf``,
+``scanner-tsdf@16=1`` (a name may hold every character a model name may: letters, digits, ``._-@+``). Costs and
+weights are never negative: a negative cost would make a model more attractive the more it costs.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from scout.errors import InvalidInputError
 
 _OPS: dict[str, Callable[[float, float], bool]] = {
     "<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt}
-_BUDGET = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*(<=|>=|<|>)\s*(\S+)\s*$")
-_WEIGHT = re.compile(r"^\s*([A-Za-z0-9_.\-]+(?:\s*\*\s*[A-Za-z0-9_.\-]+)*)\s*=\s*(\S+)\s*$")
+_NAME = r"[A-Za-z0-9][A-Za-z0-9_.@+\-]*"  # a cost name or a model name (scout.ids.check_model_name's characters)
+_BUDGET = re.compile(rf"^\s*({_NAME})\s*(<=|>=|<|>)\s*(\S+)\s*$")
+_WEIGHT = re.compile(rf"^\s*({_NAME}(?:\s*\*\s*{_NAME})*)\s*=\s*(\S+)\s*$")
 
 
 class CostSpecError(InvalidInputError):
@@ -71,12 +74,14 @@ def _cost_of(model: str, costs: Mapping[str, float], name: str) -> float:
         raise CostSpecError(f"model {model!r} has no cost {name!r} (it has {sorted(costs)}); declare it in the "
                             "model's costs or drop it from the cost specification")
     value = float(costs[name])
-    if not math.isfinite(value):
-        raise CostSpecError(f"model {model!r} cost {name!r} must be finite, got {value}")
+    if not math.isfinite(value) or value < 0:
+        raise CostSpecError(f"model {model!r} cost {name!r} must be finite and >= 0, got {value}; fix the model's "
+                            "declared costs (or the scanner's latency)")
     return value
 
 
-def _number(text: str, where: str, allow_inf: bool = False) -> float:
+def _number(text: str, where: str, allow_inf: bool = False, allow_negative: bool = False) -> float:
+    """``text`` as a cost, weight or budget limit; NaN, -inf, and (unless allowed) +inf or negatives raise."""
     try:
         value = float(text)
     except ValueError:
@@ -84,6 +89,9 @@ def _number(text: str, where: str, allow_inf: bool = False) -> float:
     if math.isnan(value) or (math.isinf(value) and not (allow_inf and value > 0)):
         raise CostSpecError(f"cost spec item {where!r}: {text!r} must be finite"
                             + (" or +inf" if allow_inf else ""))
+    if value < 0 and not allow_negative:
+        raise CostSpecError(f"cost spec item {where!r}: {text!r} is negative; costs and weights must be >= 0 "
+                            "(a negative cost would favour a model the more it costs)")
     return value
 
 
@@ -94,7 +102,8 @@ def parse_budgets(spec: str | Mapping[str, float] | Sequence[Budget] | None) -> 
     if isinstance(spec, str):
         return tuple(_parse_budget(item) for item in _items(spec))
     if isinstance(spec, Mapping):
-        return tuple(Budget(str(name), "<=", _number(str(limit), f"{name}<={limit}")) for name, limit in spec.items())
+        return tuple(Budget(str(name), "<=", _number(str(limit), f"{name}<={limit}", allow_negative=True))
+                     for name, limit in spec.items())
     return tuple(b if isinstance(b, Budget) else _parse_budget(str(b)) for b in spec)
 
 
@@ -103,7 +112,7 @@ def _parse_budget(item: str) -> Budget:
     if not match:
         raise CostSpecError(f"budget {item!r} is not of the form NAME<=VALUE (also <, >=, >), e.g. gpu_memory_gb<=16")
     name, op, value = match.groups()
-    return Budget(name, op, _number(value, item))
+    return Budget(name, op, _number(value, item, allow_negative=True))
 
 
 def _items(spec: str) -> list[str]:
