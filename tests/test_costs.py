@@ -87,3 +87,20 @@ def test_resolve_costs_tells_model_names_from_cost_names():
     np.testing.assert_array_equal(resolve_costs(np.arange(5.0), MODELS), np.arange(5.0))
     with pytest.raises(CostSpecError, match="mix model names and cost names"):
         resolve_costs({"trellis": 1.0, "latency_s": 0.1}, MODELS, COSTS)
+
+
+@pytest.mark.parametrize("spec", ["triposr=-5", "latency_s=-0.01", "latency_s*gpu_memory_gb=-1"])
+def test_negative_costs_and_weights_are_refused(spec):
+    """The issue's finding: --cost lathe=-5 picked lathe 'at cost -5'."""
+    with pytest.raises(CostSpecError, match="is negative; costs and weights must be >= 0"):
+        resolve_costs(spec, MODELS, COSTS)
+    with pytest.raises(CostSpecError, match="must be finite and >= 0"):
+        cost_vector({"m": {"latency_s": -1000.0}}, {"latency_s": 1.0})
+    assert parse_budgets("latency_s>-1") == (Budget("latency_s", ">", -1.0),)  # a limit, not a cost
+
+
+def test_costs_name_models_with_configurations():
+    """`--cost scanner-tsdf@16=1` was refused, so scanners could not be costed from the CLI."""
+    models = ["lathe", "scanner-tsdf@16", "Ext+Box"]
+    np.testing.assert_array_equal(resolve_costs("scanner-tsdf@16=1,Ext+Box=inf", models), [0, 1, np.inf])
+    assert parse_cost_spec("scanner-tsdf@16<=3")[1] == (Budget("scanner-tsdf@16", "<=", 3.0),)
