@@ -19,8 +19,12 @@ class State:
 def set_data_dir(data_dir: Path | None) -> None:
     """Use ``data_dir`` (default ./scout-data) and its offline Prefect settings (set before Prefect is imported)."""
     from flows.environment import configure_environment
+    from scout.errors import InvalidInputError
 
     State.data_dir = (data_dir or Path("scout-data")).resolve()
+    if State.data_dir.exists() and not State.data_dir.is_dir():
+        raise InvalidInputError(f"--data-dir {State.data_dir} is a file, not a folder; pass a folder (a new one is "
+                                "created) or the folder that holds warehouse.duckdb")
     configure_environment(State.data_dir)
 
 

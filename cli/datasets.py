@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from cli.context import console, warehouse
-from cli.options import Format, OutputFormat
+from cli.options import Format, OutputFormat, Units
 from cli.output import print_listing
 
 app = typer.Typer()
@@ -28,16 +28,20 @@ def datasets_add(
     source: str = typer.Argument(..., help="builtin | ycb-pip | gso | ycb | bigbird | folder"),
     path: Optional[Path] = typer.Argument(None, help="Root folder of the dataset (not for builtin, ycb-pip)."),
     name: Optional[str] = typer.Option(None, help="Dataset name (default: the source name)."),
-    objects: Optional[int] = typer.Option(None, "--objects", help="builtin: how many objects (default 24)."),
-    seed: int = typer.Option(0, help="builtin: generator seed."),
-    limit: Optional[int] = typer.Option(None, help="Read at most this many objects."),
+    objects: Optional[int] = typer.Option(None, "--objects", min=1, help="builtin: how many objects (default 24)."),
+    seed: int = typer.Option(0, min=0, help="builtin: generator seed."),
+    limit: Optional[int] = typer.Option(None, min=1, help="Read at most this many objects."),
+    units: Optional[Units] = typer.Option(None, help="folder: the unit of the files' coordinates (default m)."),
 ) -> None:
-    """Read a dataset source into the warehouse (invalid objects are recorded with the reason)."""
+    """Read a dataset source into the warehouse (invalid objects are recorded with the reason; an object whose file
+    changed since it was added replaces its row, and what was derived from the old file is recomputed)."""
     from flows.catalog import add_dataset
 
-    summary = add_dataset(warehouse(), source, path, name, objects, seed, limit)
+    summary = add_dataset(warehouse(), source, path, name, objects, seed, limit, units.value if units else None)
     console.print(f"dataset {summary['dataset']}: {summary['objects']} objects read, {summary['added']} new,"
-                  f" {len(summary['invalid'])} invalid")
+                  f" {len(summary['replaced'])} replaced, {len(summary['invalid'])} invalid")
+    for line in summary["replaced"]:
+        console.print(f"  [cyan]replaced[/cyan] {line}")
     for line in summary["invalid"]:
         console.print(f"  [yellow]invalid[/yellow] {line}")
 

@@ -9,9 +9,19 @@ import typer
 
 DaskAddress = Annotated[Optional[str], typer.Option(
     help="tcp://host:port of a Dask scheduler (default: a local cluster).")]
-Workers = Annotated[int, typer.Option(help="Local Dask worker processes when no --dask-address.")]
+Workers = Annotated[int, typer.Option(min=1, max=256, help="Local Dask worker processes when no --dask-address.")]
+Size = Annotated[int, typer.Option(min=16, max=4096, help="Image width and height in pixels.")]
 Dataset = Annotated[Optional[str], typer.Option(help="Only this dataset.")]
 Extractor = Annotated[str, typer.Option(help="Feature extractor (handcrafted, backbone:<name>).")]
+
+
+class Units(str, Enum):
+    """The units a folder of meshes may be in (scout.catalog.mesh_io.UNIT_TO_METRES)."""
+
+    mm = "mm"
+    cm = "cm"
+    m = "m"
+    inch = "in"
 
 
 class OutputFormat(str, Enum):
@@ -33,9 +43,14 @@ def parse_seeds(text: str) -> list[int]:
     for part in split_list(text):
         lo, _, hi = part.partition("-")
         try:
-            seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+            first, last = int(lo), int(hi) if hi else int(lo)
         except ValueError:
             raise typer.BadParameter(f"{part!r} is not a seed or a range like 50-199", param_hint="--seeds") from None
+        if last < first:
+            raise typer.BadParameter(f"{part!r} is an empty range; write LOW-HIGH, e.g. 50-199", param_hint="--seeds")
+        seeds += list(range(first, last + 1))
+    if not seeds:
+        raise typer.BadParameter(f"{text!r} names no seed; write e.g. 50-199 or 50,51", param_hint="--seeds")
     return seeds
 
 

@@ -9,8 +9,8 @@ from typing import Optional
 import typer
 
 from cli.context import State, console, warehouse
-from cli.options import (DaskAddress, Dataset, Extractor, Format, OutputFormat, Workers, parse_routers, parse_seeds,
-                         split_list)
+from cli.options import (DaskAddress, Dataset, Extractor, Format, OutputFormat, Size, Workers, parse_routers,
+                         parse_seeds, split_list)
 from cli.output import print_listing, print_stage_summary
 
 app = typer.Typer()
@@ -21,10 +21,9 @@ def generate(
     protocol: str = typer.Option("gso15", help="Comma-separated protocols: gso15, ycb13, custom:E@A;E@A."),
     lighting: str = typer.Option("flash,surround", help="Comma-separated lighting rigs."),
     dataset: Dataset = None,
-    limit: Optional[int] = typer.Option(None, help="At most this many objects."),
-    size: int = typer.Option(256, help="Image width and height in pixels."),
-    dask_address: Optional[str] = typer.Option(None, help="tcp://host:port of a Dask scheduler."),
-    workers: int = typer.Option(2, help="Local Dask worker processes when no --dask-address."),
+    limit: Optional[int] = typer.Option(None, min=1, help="At most this many objects."),
+    size: Size = 256,
+    dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """Render every missing view (ANTI JOIN against the warehouse), fanned out per object on Dask."""
     from flows.checks import check_dataset
@@ -187,12 +186,15 @@ def evaluate(
 ) -> None:
     """Run the paper's evaluation protocol (regret on C0, C, C_dep; deferral curves and AIQ) over seeds, and print
     the normalized regret (with --format csv|json the stage line goes to stderr)."""
-    from flows.checks import check_evaluation_split
+    from flows.checks import check_evaluation_options, check_evaluation_split
     from scout.routing.scanner_option import parse_fixed_scanner
     from warehouse.lookups import regret_listing
 
     fixed = parse_fixed_scanner(scanner)
     chosen, seed_list = parse_routers(routers), parse_seeds(seeds)
+    chosen_subspaces = None if subspaces == "all" else split_list(subspaces)
+    chosen_families = [] if families == "none" else (None if families == "all" else split_list(families))
+    check_evaluation_options(chosen_subspaces, chosen_families, seed_list)
     wh = warehouse()
     check_training_inputs(wh, metric, chosen, dataset, extractor)
     check_evaluation_split(wh, metric, dataset, split, seed_list)
@@ -202,8 +204,7 @@ def evaluate(
     stages = missing_features_first(wh, extractor, dataset, "evaluate")
     stages.append((evaluate_flow, {
         "metric": metric, "dataset": dataset, "routers": chosen, "seeds": seed_list,
-        "subspaces": None if subspaces == "all" else split_list(subspaces),
-        "families": [] if families == "none" else (None if families == "all" else split_list(families)),
+        "subspaces": chosen_subspaces, "families": chosen_families,
         "extractor": extractor, "split": split, "scanner": None if fixed == "none" else fixed}))
     *computed, summary = run_flows(State.data_dir, stages, dask_address, workers)
     for stage_summary in (*computed, summary):

@@ -10,6 +10,9 @@ from scout.ids import check_safe_name
 from tasks.catalog import meshes_unchanged, read_objects
 from warehouse import Warehouse
 from warehouse.lookups import dataset_record, object_files
+from warehouse.replace import changed_objects, replace_objects
+
+BUILTIN_OBJECTS = 24  # the default size of a builtin dataset
 
 
 def builtin_is_current(wh: Warehouse, dataset: str, n_objects: int, seed: int) -> bool:
@@ -24,9 +27,30 @@ def builtin_is_current(wh: Warehouse, dataset: str, n_objects: int, seed: int) -
             and meshes_unchanged([(uri, sha) for uri, sha, _ in current]))
 
 
+def _check_counts(source: str, objects: int | None, limit: int | None, units: str | None) -> None:
+    """Counts of at least one object, and units only where a source takes them (a folder of meshes)."""
+    for option, value in (("--objects", objects), ("--limit", limit)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise InvalidInputError(f"{option} must be a whole number >= 1, got {value!r}")
+    if objects is not None and source != "builtin":
+        raise InvalidInputError(f"--objects is the size of a builtin dataset; for {source!r} use --limit")
+    if units is not None and source != "folder":
+        raise InvalidInputError(f"--units applies to folder datasets (source {source!r} has its own units)")
+
+
+def _replaced_line(name: str, dropped: dict[str, int]) -> str:
+    if not dropped:
+        return f"{name}: its file or units changed; row replaced"
+    counts = ", ".join(f"{n} {table}" for table, n in dropped.items())
+    return f"{name}: its mesh changed; row replaced and the old mesh's {counts} dropped (the stages recompute them)"
+
+
 def add_dataset(wh: Warehouse, source: str, path: Path | None = None, name: str | None = None,
-                objects: int | None = None, seed: int = 0, limit: int | None = None) -> dict:
-    """Register a dataset and insert its object rows; re-adding the same source adds only new objects."""
+                objects: int | None = None, seed: int = 0, limit: int | None = None,
+                units: str | None = None) -> dict:
+    """Register a dataset and insert its object rows; re-adding the same source adds only new objects, and an
+    object whose mesh file, units or validity changed replaces its row (dropping rows derived from its old mesh)."""
+    _check_counts(source, objects, limit, units)
     dataset = check_safe_name(name or source, "dataset name")
     existing = dataset_record(wh, dataset)
     root_uri = Path(path).resolve().as_uri() if path else None
@@ -39,17 +63,22 @@ def add_dataset(wh: Warehouse, source: str, path: Path | None = None, name: str 
         if stored_seed != seed:  # object ids do not hold the seed: another seed is another dataset
             raise InvalidInputError(f"dataset {dataset!r} holds builtin objects of seed {stored_seed}, not {seed}; "
                                     "give this seed its own dataset name (--name)")
-        n = objects or 24
+        n = BUILTIN_OBJECTS if objects is None else objects
         if builtin_is_current(wh, dataset, n, seed):
-            return {"dataset": dataset, "objects": n, "added": 0, "invalid": []}
+            return {"dataset": dataset, "objects": n, "added": 0, "invalid": [], "replaced": []}
         kwargs.update(out_dir=wh.artifacts_dir / "meshes" / dataset, n_objects=n, seed=seed)
-    elif limit is not None:
-        kwargs["limit"] = limit
+    else:
+        if limit is not None:
+            kwargs["limit"] = limit
+        if units is not None:
+            kwargs["units"] = units
     rows = read_objects(source, path, **kwargs)
     if source == "builtin" and limit is not None:
         rows = rows[:limit]
-    params = {"seed": seed, "objects": objects, "limit": limit}
+    params = {"seed": seed, "objects": objects, "limit": limit, **({"units": units} if units else {})}
     wh.insert("datasets", [DatasetRow(dataset=dataset, source=source, root_uri=root_uri, params=params)])
+    replaced = replace_objects(wh, changed_objects(wh, rows))
     added = wh.insert("objects", rows)
     invalid = [f"{r.name}: {r.error}" for r in rows if not r.valid]
-    return {"dataset": dataset, "objects": len(rows), "added": added, "invalid": invalid}
+    return {"dataset": dataset, "objects": len(rows), "added": added, "invalid": invalid,
+            "replaced": [_replaced_line(n, d) for n, d in replaced.items()]}

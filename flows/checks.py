@@ -1,5 +1,6 @@
 """Checks of a stage's inputs that need no cluster, run before Prefect and Dask start (those take ~13 s):
-unknown datasets, models, metrics, routers, extractors, and too few objects for the routers' folds."""
+unknown datasets, models, metrics, routers, extractors, subspaces, cost families and seeds, and too few objects
+for the routers' folds. The flows run the checks that need no warehouse again (deployments skip the CLI)."""
 
 from __future__ import annotations
 
@@ -32,6 +33,24 @@ def check_routers(names: Sequence[str]) -> None:
 
     for name in names:
         router_class(name)
+
+
+def check_evaluation_options(subspaces: Sequence[str] | None, families: Sequence[str] | None,
+                             seeds: Sequence[int] | None) -> None:
+    """Subspaces, cost families and seeds the evaluation protocol knows (None: its defaults)."""
+    from scout.routing.evaluation.deferral import FAMILIES
+    from scout.routing.evaluation.grids import SUBSPACES
+
+    for what, given, known in (("subspaces", subspaces, SUBSPACES), ("cost families", families, FAMILIES)):
+        unknown = sorted(set(given or ()) - set(known))
+        if unknown:
+            raise InvalidInputError(f"unknown {what} {unknown}; use {', '.join(known)} or all")
+    if seeds is not None:
+        if not seeds:
+            raise InvalidInputError("no seeds given; pass seeds like 50-199 or 50,51")
+        bad = sorted({s for s in seeds if isinstance(s, bool) or not isinstance(s, int) or s < 0})
+        if bad:
+            raise InvalidInputError(f"seeds must be integers >= 0, got {bad[:5]}")
 
 
 def check_extractor(wh: Warehouse, extractor: str, dataset: str | None) -> tuple[str, str]:

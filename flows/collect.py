@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from dataclasses import dataclass
 from typing import IO, Any, Callable, Sequence
 
 from prefect.futures import as_completed
@@ -75,14 +76,26 @@ def _bar(stream: IO[str]):
                         TextColumn("ETA"), TimeRemainingColumn(), console=Console(file=stream))
 
 
-def drain(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int], stage: str,
-          units: Sequence[int] | None = None, unit: str = "cells") -> tuple[int, list[str]]:
-    """Call ``store(result)`` for each future as soon as it completes; return (sum of what store returned,
-    one 'label: error' line per future that raised). ``units[i]`` is future i's share of the stage's work."""
+@dataclass(frozen=True)
+class Collected:
+    """What a stage's futures gave: rows stored, one 'label: error' line per failed future, and how many units
+    (cells, views, seeds) those failed futures held (and which they were), so a stage's "failed" count counts
+    what failed."""
+
+    stored: int
+    failures: list[str]
+    failed_units: int
+    failed_index: list[int]
+
+
+def collect(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int], stage: str,
+            units: Sequence[int] | None = None, unit: str = "cells") -> Collected:
+    """Call ``store(result)`` for each future as soon as it completes. ``units[i]`` is future i's share of the
+    stage's work (default 1 each)."""
     units = list(units) if units is not None else [1] * len(futures)
     index = {id(f): i for i, f in enumerate(futures)}
     progress = Progress(stage, sum(units), unit)
-    stored, failures = 0, []
+    stored, failures, failed_index = 0, [], []
     try:
         for future in as_completed(list(futures)):
             i = index[id(future)]
@@ -90,11 +103,18 @@ def drain(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int],
                 result = future.result()
             except Exception as exc:  # a task's own error: recorded, reported, and retried by the next run
                 failures.append(f"{labels[i]}: {type(exc).__name__}: {exc}")
+                failed_index.append(i)
             else:
                 stored += store(result)
             progress.advance(units[i])
     finally:
         progress.close()
     failures.sort()  # completion order varies between runs; the report should not
-    return stored, failures
+    return Collected(stored, failures, sum(units[i] for i in failed_index), sorted(failed_index))
 
+
+def drain(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int], stage: str,
+          units: Sequence[int] | None = None, unit: str = "cells") -> tuple[int, list[str]]:
+    """collect() as (rows stored, failure lines)."""
+    done = collect(futures, labels, store, stage, units, unit)
+    return done.stored, done.failures

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.collect import drain
+from flows.checks import check_evaluation_options, check_routers
+from flows.collect import collect
 from schemas.rows import EvaluationRunRow
 from scout.ids import stable_hash
 from scout.routing.registry import ROUTERS
@@ -43,18 +44,21 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
                   families: list[str] | None = None, extractor: str = "handcrafted", split: str = "reference",
                   scanner: str | float | None = None, profile: str | None = None) -> dict:
     start = time.perf_counter()
+    routers = routers or ALL_ROUTERS
+    seeds = list(seeds if seeds is not None else range(50, 200))
+    check_routers(routers)  # before anything starts, not inside each seed's task
+    check_evaluation_options(subspaces, families, seeds)
     wh = Warehouse(Path(data_dir))
     ext_name, ext_version = resolve_extractor(wh, extractor, dataset)
     data = load_training_data(wh, metric, ext_name, ext_version, dataset)
-    routers = routers or ALL_ROUTERS
-    seeds = list(seeds if seeds is not None else range(50, 200))
     has_inv = any(k != "viewpoint_dependent" for k in data.kinds)
     if scanner is None and not has_inv:
         scanner = "perfect"  # as the release does for data without a view-invariant column
     costs = pool_family_costs(wh, data.models, data.kinds, scanner_added=scanner is not None and not has_inv)
     fingerprint = data_fingerprint(data.X, data.S, data.objects.astype(str))
     options = {"metric": metric, "profile": profile, "split": split, "scanner": scanner,
-               "subspaces": subspaces or ALL_SUBSPACES, "families": families or ALL_FAMILIES, "costs": costs or None}
+               "subspaces": subspaces or ALL_SUBSPACES, "families": ALL_FAMILIES if families is None else families,
+               "costs": costs or None}
     run_id = "eval_" + stable_hash(dataset, metric, ext_name, ext_version, fingerprint, sorted(routers), seeds, options)
     uri = write_eval_data_task(data, fingerprint, str(wh.artifacts_dir))  # in this process: the data are here
     todo = plan_missing_evaluations(wh, run_id, routers, seeds)
@@ -67,6 +71,6 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     def store(rows: dict[str, list[dict]]) -> int:  # one seed's tables land together, so a stopped run resumes per seed
         return wh.insert_many(rows).get("evaluations", 0)
 
-    computed, failures = drain(futures, [f"seed {s}" for s in todo], store, "evaluate", unit="seeds")
-    return {"stage": "evaluate", "run_id": run_id, "computed": computed, "failed": 0,
-            "failures": failures, "seconds": round(time.perf_counter() - start, 2)}
+    done = collect(futures, [f"seed {s}" for s in todo], store, "evaluate", unit="seeds")
+    return {"stage": "evaluate", "run_id": run_id, "computed": done.stored, "failed": done.failed_units,
+            "failures": done.failures, "seconds": round(time.perf_counter() - start, 2)}

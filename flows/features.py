@@ -7,7 +7,7 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.collect import drain
+from flows.collect import collect
 from scout.features.registry import get_extractor
 from tasks.features import extract_view_features
 from warehouse import Warehouse
@@ -29,7 +29,7 @@ def features_flow(data_dir: str, extractor: str = "handcrafted", dataset: str | 
     chunks = [views[i:i + BATCH] for i in range(0, len(views), BATCH)]
     futures = [extract_view_features.submit(chunk, extractor) for chunk in chunks]
     labels = [f"views {i * BATCH}-{i * BATCH + len(c) - 1}" for i, c in enumerate(chunks)]
-    computed, failures = drain(futures, labels, lambda rows: wh.insert("features", rows), "features",
-                               [len(c) for c in chunks], "views")
-    return {"stage": "features", "computed": computed, "failed": 0, "failures": failures,
+    done = collect(futures, labels, lambda rows: wh.insert("features", rows), "features", [len(c) for c in chunks],
+                   "views")
+    return {"stage": "features", "computed": done.stored, "failed": done.failed_units, "failures": done.failures,
             "seconds": round(time.perf_counter() - start, 2)}

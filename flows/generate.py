@@ -7,7 +7,7 @@ from pathlib import Path
 
 from prefect import flow
 
-from flows.collect import drain
+from flows.collect import collect
 from scout.ids import view_id
 from scout.render.camera import protocol_views
 from tasks.ingest import capture_cells, ingest_object_views
@@ -68,6 +68,7 @@ def generate_flow(data_dir: str, protocols: list[str], lightings: list[str], dat
     futures += [ingest_object_views.submit(obj, root, ids, str(wh.artifacts_dir)) for obj, root, ids in real]
     labels = [obj["name"] for obj, _ in plan] + [obj["name"] for obj, _, _ in real]
     units = [len(cells) for _, cells in plan] + [len(ids) for _, _, ids in real]
-    inserted, failures = drain(futures, labels, lambda rows: wh.insert("views", rows), "generate", units, "views")
-    return {"stage": "generate", "computed": inserted, "skipped": 0, "failed": len(failures),
-            "failures": failures, "objects": len(plan) + len(real), "seconds": round(time.perf_counter() - start, 2)}
+    done = collect(futures, labels, lambda rows: wh.insert("views", rows), "generate", units, "views")
+    return {"stage": "generate", "computed": done.stored, "skipped": 0, "failed": done.failed_units,
+            "failures": done.failures, "objects": len(plan) + len(real),
+            "seconds": round(time.perf_counter() - start, 2)}

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from prefect import flow
 
-from flows.collect import drain
+from flows.collect import collect
 from schemas.rows import MetricRow
 from scout.metrics.registry import get_metric, list_metrics
 from scout.register import RegistrationConfig
@@ -70,17 +70,20 @@ def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | N
     objects = {o["object_id"]: o for o in valid_objects(wh, dataset)}
     tasks = balanced_tasks(plan)
     futures = [score_object_cells.submit(objects[oid], cells, seed) for oid, cells in tasks]
-    totals = {"scores": 0, "registrations": 0, "failed": 0}
+    totals = {"registrations": 0, "failed": 0}
+    metric_errors: list[str] = []
 
     def store(result: dict) -> int:  # an object's registrations and scores land together or not at all
         counts = wh.insert_many({"registrations": result["registrations"], "scores": result["scores"]})
         totals["registrations"] += counts.get("registrations", 0)
-        totals["failed"] += sum(r["failed"] for r in result["scores"])
+        totals["failed"] += sum(r["failed"] for r in result["scores"]) + len(result["errors"])
+        metric_errors.extend(result["errors"])
         return counts.get("scores", 0)
 
-    totals["scores"], failures = drain(futures, [objects[oid]["name"] for oid, _ in tasks], store, "score",
-                                       [len(cells) for _, cells in tasks], "reconstructions")
+    done = collect(futures, [objects[oid]["name"] for oid, _ in tasks], store, "score",
+                   [len(cells) for _, cells in tasks], "reconstructions")
+    lost = sum(len(cell["metrics"]) for i in done.failed_index for cell in tasks[i][1])  # cells of failed tasks
     refresh_wide_views(wh, [m.name for m in chosen])
-    return {"stage": "score", "computed": totals["scores"], "registered": totals["registrations"],
-            "failed": totals["failed"], "failures": failures,
+    return {"stage": "score", "computed": done.stored, "registered": totals["registrations"],
+            "failed": totals["failed"] + lost, "failures": sorted(done.failures + metric_errors),
             "seconds": round(time.perf_counter() - start, 2)}

@@ -33,11 +33,12 @@ def _failure_rows(cell: dict, reason: str) -> list[dict]:
                      registration_version=None).to_row() for m in cell["metrics"]]
 
 
-def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list[dict]]:
-    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute."""
+def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list]:
+    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute;
+    ``errors`` lists the (recon_id, metric) cells whose metric raised (not stored: the next run retries them)."""
     config = RegistrationConfig()
     gt = load_object_mesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
-    out: dict[str, list[dict]] = {"registrations": [], "scores": []}
+    out: dict[str, list] = {"registrations": [], "scores": [], "errors": []}
     base: ScoringPair | None = None  # shares the ground truth's samples, trees and renders across reconstructions
     for cell in cells:
         if cell["status"] != "ok" or not cell["mesh_uri"]:
@@ -68,7 +69,11 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
         for m in cell["metrics"]:
             metric = get_metric(m["metric"])
             start = time.perf_counter()
-            value = metric.score(pair)
+            try:
+                value = metric.score(pair)
+            except Exception as exc:  # the metric's own fault, not the model's: this cell stays missing, the rest lands
+                out["errors"].append(f"{cell['recon_id']} {metric.name}: {type(exc).__name__}: {exc}")
+                continue
             out["scores"].append(ScoreRow(
                 recon_id=cell["recon_id"], metric=metric.name, metric_version=metric.version, value=float(value),
                 failed=False, seconds=time.perf_counter() - start, registration_version=reg.version).to_row())

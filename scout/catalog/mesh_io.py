@@ -14,7 +14,7 @@ from PIL import Image
 
 from scout.errors import InvalidInputError, MissingResourceError
 
-UNIT_TO_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+UNIT_TO_METRES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 
 
 def uri_to_path(uri: str) -> Path:

@@ -12,7 +12,7 @@ class ObjectRecord:
     """A ground-truth object: where its mesh lives and what validation found.
 
     ``mesh_uri``/``texture_uri`` are ``file://`` absolute paths (or fsspec URLs). ``units`` is the
-    unit of the file's coordinates ("m", "cm" or "mm"); loading converts to metres.
+    unit of the file's coordinates ("m", "cm", "mm" or "in"); loading converts to metres.
     An invalid record keeps ``valid=False`` and the reason in ``error``; it is stored, never rendered.
     """
 

@@ -22,7 +22,7 @@ import miniball
 import numpy as np
 import trimesh
 
-from scout.catalog.mesh_io import load_object_mesh, path_to_uri
+from scout.catalog.mesh_io import UNIT_TO_METRES, load_object_mesh, path_to_uri
 from scout.catalog.record import ObjectRecord
 from scout.errors import InvalidInputError, ScoutError, UnsafeNameError
 from scout.ids import check_safe_name, file_sha256, stable_hash
@@ -105,6 +105,21 @@ def inspect_mesh(mesh: trimesh.Trimesh) -> MeshReport:
                       tuple(problems))
 
 
+TYPICAL_RADIUS_M = 0.1  # a tabletop object: the units advice picks the unit that lands closest to it
+
+
+def units_advice(radius_m: float, units: str) -> str:
+    """How to add an object of absurd scale in the units its file is most likely in ('' when none fits)."""
+    raw = radius_m / UNIT_TO_METRES[units]
+    fits = [u for u, scale in UNIT_TO_METRES.items()
+            if u != units and MIN_BOUNDING_RADIUS_M <= raw * scale <= MAX_BOUNDING_RADIUS_M]
+    if not fits:
+        return ""
+    best = min(fits, key=lambda u: abs(math.log(raw * UNIT_TO_METRES[u] / TYPICAL_RADIUS_M)))
+    return (f"; read as {best} it would measure {raw * UNIT_TO_METRES[best]:.3g} m: if its coordinates are in "
+            f"{best}, add the folder again with --units {best}")
+
+
 def make_record(dataset: str, name: str, category: str, mesh_path: Path, units: str = "m",
                 texture_path: Path | None = None, source_meta: dict | None = None) -> ObjectRecord:
     """Validate one object's mesh into a record; raises only UnsafeNameError (for dataset or name)."""
@@ -137,7 +152,10 @@ def make_record(dataset: str, name: str, category: str, mesh_path: Path, units: 
     measured = dict(n_vertices=report.n_vertices, n_faces=report.n_faces, watertight=report.watertight,
                     bounding_radius=report.bounding_radius)
     if report.problems:
-        return invalid(f"{mesh_path}: " + "; ".join(report.problems), **measured)
+        absurd = report.bounding_radius > 0 and not (
+            MIN_BOUNDING_RADIUS_M <= report.bounding_radius <= MAX_BOUNDING_RADIUS_M)
+        advice = units_advice(report.bounding_radius, units) if absurd else ""
+        return invalid(f"{mesh_path}: " + "; ".join(report.problems) + advice, **measured)
     return ObjectRecord(**fields, **measured)
 
 

@@ -6,9 +6,9 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
-from scout.errors import InvalidInputError, MissingResourceError
+from scout.errors import InvalidInputError
+from scout.features.image_file import open_image
 
 
 class Extractor(ABC):
@@ -27,10 +27,7 @@ class Extractor(ABC):
 def read_image(image: str | Path | np.ndarray) -> np.ndarray:
     """An H x W x 3 (or x 4 with alpha) uint8 array from a file path or an array (float images in [0, 1])."""
     if isinstance(image, (str, Path)):
-        path = Path(image)
-        if not path.is_file():
-            raise MissingResourceError(f"image file {path} does not exist")
-        with Image.open(path) as img:
+        with open_image(image) as img:
             has_alpha = img.mode in ("RGBA", "LA") or (img.mode == "P" and "transparency" in img.info)
             return np.asarray(img.convert("RGBA" if has_alpha else "RGB"))
     arr = np.asarray(image)
@@ -49,5 +46,6 @@ def check_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """A boolean H x W object mask matching the image."""
     mask = np.asarray(mask)
     if mask.shape != shape:
-        raise InvalidInputError(f"mask shape {mask.shape} differs from the image's {shape}")
+        raise InvalidInputError(f"mask shape {mask.shape} differs from the image's {shape}; pass the mask of this "
+                                "image, at its size")
     return mask.astype(bool)
