@@ -36,7 +36,9 @@ def datasets_add(
     """Read a dataset source into the warehouse (invalid objects are recorded with the reason; an object whose file
     changed since it was added replaces its row, and what was derived from the old file is recomputed)."""
     from flows.catalog import add_dataset
+    from flows.checks import check_catalog_options
 
+    check_catalog_options(source, objects, limit, units.value if units else None)  # before the warehouse opens
     summary = add_dataset(warehouse(), source, path, name, objects, seed, limit, units.value if units else None)
     console.print(f"dataset {summary['dataset']}: {summary['objects']} objects read, {summary['added']} new,"
                   f" {len(summary['replaced'])} replaced, {len(summary['invalid'])} invalid")

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from cli.context import State, console
-from cli.options import DaskAddress, Workers, parse_routers, parse_seeds, split_list
+from cli.options import DaskAddress, Size, Workers, parse_routers, parse_seeds, split_list
 
 app = typer.Typer()
 
@@ -55,11 +55,11 @@ def run_pipeline_cli(config, dask_address: Optional[str], workers: int) -> None:
 @app.command()
 def pipeline(
     source: list[str] = typer.Option(["builtin"], "--source", help="Dataset source(s): builtin, ycb-pip, or SOURCE=PATH."),
-    objects: int = typer.Option(24, help="builtin: number of objects."),
-    limit: Optional[int] = typer.Option(None, help="At most this many objects per non-builtin source."),
+    objects: int = typer.Option(24, min=1, help="builtin: number of objects."),
+    limit: Optional[int] = typer.Option(None, min=1, help="At most this many objects per non-builtin source."),
     protocol: str = typer.Option("gso15", help="Comma-separated protocols."),
     lighting: str = typer.Option("flash,surround", help="Comma-separated lighting rigs."),
-    size: int = typer.Option(256, help="Image size."),
+    size: Size = 256,
     models: Optional[str] = typer.Option(None, help="Comma-separated models (default: the whole pool)."),
     metrics: Optional[str] = typer.Option(None, help="Comma-separated metrics (default: all seven)."),
     eval_metrics: str = typer.Option("dcd", help="Metrics to evaluate routers on."),
@@ -93,7 +93,7 @@ def demo(dask_address: DaskAddress = None, workers: Workers = 2) -> None:
 
 
 @app.command("benchmark-data")
-def benchmark_data(size: int = typer.Option(256, help="Image size."),
+def benchmark_data(size: Size = 256,
                    seeds: str = typer.Option("50-199", help="Evaluation seeds (the paper's 150)."),
                    eval_metrics: str = typer.Option("dcd,cd_l1,iou", help="Metrics to evaluate routers on."),
                    dask_address: DaskAddress = None, workers: Workers = 2) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from flows.checks import check_catalog_options
 from schemas.rows import DatasetRow
 from scout.errors import InvalidInputError
 from scout.ids import check_safe_name
@@ -27,17 +28,6 @@ def builtin_is_current(wh: Warehouse, dataset: str, n_objects: int, seed: int) -
             and meshes_unchanged([(uri, sha) for uri, sha, _ in current]))
 
 
-def _check_counts(source: str, objects: int | None, limit: int | None, units: str | None) -> None:
-    """Counts of at least one object, and units only where a source takes them (a folder of meshes)."""
-    for option, value in (("--objects", objects), ("--limit", limit)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-            raise InvalidInputError(f"{option} must be a whole number >= 1, got {value!r}")
-    if objects is not None and source != "builtin":
-        raise InvalidInputError(f"--objects is the size of a builtin dataset; for {source!r} use --limit")
-    if units is not None and source != "folder":
-        raise InvalidInputError(f"--units applies to folder datasets (source {source!r} has its own units)")
-
-
 def _replaced_line(name: str, dropped: dict[str, int]) -> str:
     if not dropped:
         return f"{name}: its file or units changed; row replaced"
@@ -50,7 +40,7 @@ def add_dataset(wh: Warehouse, source: str, path: Path | None = None, name: str 
                 units: str | None = None) -> dict:
     """Register a dataset and insert its object rows; re-adding the same source adds only new objects, and an
     object whose mesh file, units or validity changed replaces its row (dropping rows derived from its old mesh)."""
-    _check_counts(source, objects, limit, units)
+    check_catalog_options(source, objects, limit, units)
     dataset = check_safe_name(name or source, "dataset name")
     existing = dataset_record(wh, dataset)
     root_uri = Path(path).resolve().as_uri() if path else None

@@ -1,6 +1,7 @@
 """Checks of a stage's inputs that need no cluster, run before Prefect and Dask start (those take ~13 s):
-unknown datasets, models, metrics, routers, extractors, subspaces, cost families and seeds, and too few objects
-for the routers' folds. The flows run the checks that need no warehouse again (deployments skip the CLI)."""
+catalog counts and units, unknown datasets, models, metrics, routers, extractors, subspaces, cost families and
+seeds, and too few objects for the routers' folds. The flows repeat the ones that need no warehouse (deployments
+skip the CLI)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,17 @@ from collections.abc import Sequence
 from scout.errors import InvalidInputError
 from warehouse import Warehouse
 from warehouse.lookups import dataset_names, fully_scored_objects
+
+
+def check_catalog_options(source: str, objects: int | None, limit: int | None, units: str | None) -> None:
+    """Counts of at least one object, and units only where a source takes them (a folder of meshes)."""
+    for option, value in (("--objects", objects), ("--limit", limit)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise InvalidInputError(f"{option} must be a whole number >= 1, got {value!r}")
+    if objects is not None and source != "builtin":
+        raise InvalidInputError(f"--objects is the size of a builtin dataset; for {source!r} use --limit")
+    if units is not None and source != "folder":
+        raise InvalidInputError(f"--units applies to folder datasets (source {source!r} has its own units)")
 
 
 def check_dataset(wh: Warehouse, dataset: str | None) -> None:

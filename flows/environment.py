@@ -8,6 +8,7 @@ default ephemeral mode would start a server inside every worker process: STACK.m
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from contextlib import contextmanager
@@ -49,10 +50,9 @@ def prefect_api(data_dir: Path) -> Iterator[str]:
     if os.environ.get("PREFECT_API_URL"):
         yield os.environ["PREFECT_API_URL"]
         return
-    from prefect.server.api.server import SubprocessASGIServer
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
-    server = SubprocessASGIServer()
+    server = loopback_server()
     server.start(timeout=120)
     os.environ["PREFECT_API_URL"] = server.api_url  # inherited by Dask worker processes started below
     try:
@@ -62,6 +62,59 @@ def prefect_api(data_dir: Path) -> Iterator[str]:
         os.environ.pop("PREFECT_API_URL", None)
         flush_api_logs()
         server.stop()
+
+
+# Run first in a child, then exec'd into its real command: Linux sends the child SIGTERM when the thread that started
+# it dies (PR_SET_PDEATHSIG = 1 survives exec), and a child whose parent is already gone exits at once.
+_DIE_WITH_PARENT = ("import ctypes, os, signal, sys; ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM); "
+                    "os.getppid() == int(sys.argv[1]) or sys.exit(0); os.execv(sys.argv[2], sys.argv[2:])")
+
+
+def dying_with_parent(argv: list[str]) -> list[str]:
+    """``argv`` started so that its process dies with this one, kill -9 included (Linux; elsewhere unchanged)."""
+    if not sys.platform.startswith("linux"):
+        return argv
+    return [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *argv]
+
+
+class _SubprocessDyingWithParent:
+    """The subprocess module as Prefect's server module sees it while it starts uvicorn: its Popen's child dies with
+    this process. Only that module's name is rebound, for that one call; the subprocess module itself is untouched."""
+
+    def __getattr__(self, name: str):
+        import subprocess
+
+        return getattr(subprocess, name)
+
+    @staticmethod
+    def Popen(args: list[str], **kwargs):  # noqa: N802 (the name Prefect calls)
+        import subprocess
+
+        return subprocess.Popen(dying_with_parent(list(args)), **kwargs)
+
+
+def loopback_server():
+    """Prefect's SubprocessASGIServer whose uvicorn process dies with this process: a kill -9 of the CLI would
+    otherwise leave the server running. (The parent-death signal follows the thread that entered prefect_api.)"""
+    return _loopback_server_class()()
+
+
+@functools.cache
+def _loopback_server_class() -> type:
+    from prefect.server.api import server as prefect_server
+
+    class LoopbackServer(prefect_server.SubprocessASGIServer):
+        _instances: dict = {}  # its own, so Prefect's ephemeral server never stands in for it
+
+        def _run_uvicorn_command(self):
+            module = prefect_server.subprocess
+            prefect_server.subprocess = _SubprocessDyingWithParent()
+            try:
+                return super()._run_uvicorn_command()
+            finally:
+                prefect_server.subprocess = module
+
+    return LoopbackServer
 
 
 def flush_api_logs() -> None:

@@ -40,6 +40,7 @@ import numpy as np
 import pyarrow as pa
 
 from scout.catalog.mesh_io import path_to_uri
+from scout.catalog.validate import fold_name
 from scout.errors import InvalidInputError, MissingResourceError
 from scout.ids import check_safe_name, file_sha256, object_id, recon_id, stable_hash
 from scout.metrics.registry import BUILTIN_METRICS, get_metric
@@ -113,6 +114,31 @@ def _categories(categories_csv: str | Path, objects: set[str]) -> dict[str, str]
                 raise NpzFormatError(f"{path}:{line}: object {obj!r} is listed as {found[obj]!r} and as "
                                      f"{row['Category']!r}; give each object one category")
     return found
+
+
+def _check_values(data: ScoutNpz, metric: str, models: list[str], source: str) -> None:
+    """Scores inside the metric's range (between its best and worst values) and object names that are safe names
+    once accents are folded, as the folder loader requires (the release's 'Pokémon_...' objects pass and keep
+    their names); a file that breaks either imports nothing."""
+    spec = get_metric(metric)
+    lo, hi = sorted((float(spec.best_value), float(spec.worst_value)))
+    tol = 1e-9 * max(1.0, hi - lo)
+    rows, cols = np.nonzero((data.y < lo - tol) | (data.y > hi + tol))
+    if len(rows):
+        first = [f"row {r} {models[c]}={data.y[r, c]:g}" for r, c in zip(rows[:3], cols[:3])]
+        raise NpzImportError(f"{source}: {len(rows)} y_all values lie outside {metric}'s range [{lo:g}, {hi:g}] "
+                             f"({spec.direction} is better; first: {', '.join(first)}); check that --metric names "
+                             f"the metric y_all holds, or fix those rows")
+    bad = []
+    for obj in dict.fromkeys(data.object_names.tolist()):
+        try:
+            check_safe_name(fold_name(obj), "object name")
+        except InvalidInputError:
+            bad.append(obj)
+    if bad:
+        raise NpzImportError(f"{source}: all_metadata names {len(bad)} objects that are not safe names (first: "
+                             f"{bad[:3]}); object names may hold letters, digits, '.', '_' and '-', starting with a "
+                             f"letter or digit: rename them in column 0")
 
 
 def _check_free(wh: Warehouse, name: str, identity: dict) -> None:
@@ -210,6 +236,7 @@ def import_npz(wh: Warehouse, path: str | Path, name: str, metric: str,
     path = Path(path)
     data = read_scout_npz(path, categories_csv)
     models = _warehouse_models(data.model_names, str(path))
+    _check_values(data, metric, models, str(path))
     categories = _categories(categories_csv, set(data.object_names.tolist())) if categories_csv else {}
     identity = {"metric": metric, "sha256": file_sha256(str(path)),
                 "categories_sha256": file_sha256(str(categories_csv)) if categories_csv else None}
