@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import h5py
@@ -37,7 +37,7 @@ from scout.catalog.categories import ycb_category
 from scout.catalog.mesh_io import UNIT_TO_METRES, canonical_transform, read_mesh_file, uri_to_path
 from scout.catalog.record import ObjectRecord
 from scout.catalog.validate import check_limit, record_from_disk
-from scout.errors import InvalidInputError, MissingResourceError
+from scout.errors import InvalidInputError, MissingResourceError, ScoutError
 
 MESH_FILES = ("meshes/poisson.ply", "meshes/tsdf.ply", "poisson/textured.obj", "tsdf/textured.obj")
 CAMERAS = ("NP1", "NP2", "NP3", "NP4", "NP5")
@@ -146,8 +146,27 @@ def bigbird_records(root: Path, dataset: str = "bigbird", limit: int | None = No
         category, category_source = ycb_category(folder.name)
         meta = {"layout": "bigbird", "folder": str(folder.resolve()), "mesh_file": str(mesh.relative_to(folder)),
                 "n_angles": len(pose_angles(folder)), "category_source": category_source}
-        records.append(record_from_disk(dataset, folder.name, category, mesh, "m", None, meta))
+        record = record_from_disk(dataset, folder.name, category, mesh, "m", None, meta)
+        problem = rig_problem(folder) if record.valid else None
+        records.append(replace(record, valid=False, error=problem) if problem else record)
     return records
+
+
+def rig_problem(folder: Path) -> str | None:
+    """Why the object's real captures cannot be placed (a calibration or pose file missing, unreadable or without
+    a key), or None: checked when the dataset is added, so generate never meets it object by object."""
+    try:
+        with h5py.File(folder / "calibration.h5", "r") as cal:
+            for camera in CAMERAS:
+                _rig_camera(cal, camera, folder / "calibration.h5")
+        _ref_from_table(folder, pose_angles(folder))
+    except ScoutError as exc:  # before OSError: MissingResourceError is a FileNotFoundError
+        return str(exc)
+    except FileNotFoundError:
+        return f"{folder / 'calibration.h5'} does not exist; BigBIRD views need the rig calibration"
+    except OSError as exc:  # h5py: not an HDF5 file, truncated
+        return f"{folder}: a calibration or pose file is not readable HDF5 ({exc}); restore it from the dataset"
+    return None
 
 
 def _world_from_table(record: ObjectRecord) -> tuple[np.ndarray, float]:

@@ -4,7 +4,8 @@ A bad mesh becomes an invalid record (``valid=False``, ``error`` says why), neve
 broken file cannot stop a catalog run. Only an unsafe object name is refused outright, since the name
 would become a path component.
 
-Checks, in order: the mesh file is readable (hashed with sha256); the texture exists; the mesh loads
+Checks, in order: the mesh file is readable (hashed with sha256); the texture exists (an explicit one, or the
+images an OBJ's own MTL names, which trimesh would otherwise drop without a word); the mesh loads
 through ``load_object_mesh`` (canonical frame, metres); it is not empty; its vertices are finite; the
 face indices are in range; it is not degenerate (at least 4 distinct vertices, some face with non-zero
 area, vertices not all coplanar, so some volume); the scale is plausible: the bounding radius (the
@@ -105,6 +106,36 @@ def inspect_mesh(mesh: trimesh.Trimesh) -> MeshReport:
                       tuple(problems))
 
 
+def obj_texture_problem(mesh_path: Path) -> str | None:
+    """Why an OBJ's own materials cannot texture it (an MTL or a map_Kd image missing or unreadable), or None.
+
+    trimesh loads such a file without its texture and says nothing, so the object would render untextured.
+    """
+    if mesh_path.suffix.lower() != ".obj":
+        return None
+    from PIL import Image
+
+    text = mesh_path.read_text(errors="replace")
+    for mtl_name in (line.split(maxsplit=1)[1].strip() for line in text.splitlines()
+                     if line.startswith("mtllib ") and len(line.split()) > 1):
+        mtl = mesh_path.parent / mtl_name
+        if not mtl.is_file():
+            return f"{mesh_path} names material file {mtl_name}, which does not exist; put it beside the OBJ"
+        for line in mtl.read_text(errors="replace").splitlines():
+            parts = line.split()
+            if len(parts) < 2 or parts[0] != "map_Kd":
+                continue
+            image = mtl.parent / parts[-1]
+            if not image.is_file():
+                return f"texture {parts[-1]} named by {mtl} does not exist; put it beside the MTL or fix map_Kd"
+            try:
+                with Image.open(image) as opened:
+                    opened.verify()
+            except Exception as exc:  # PIL raises many types for a corrupt file
+                return f"texture {image} named by {mtl} is not a readable image ({exc}); re-export it"
+    return None
+
+
 TYPICAL_RADIUS_M = 0.1  # a tabletop object: the units advice picks the unit that lands closest to it
 
 
@@ -142,6 +173,7 @@ def make_record(dataset: str, name: str, category: str, mesh_path: Path, units: 
         return invalid(f"cannot read mesh file {mesh_path}: {exc}")
     if texture_path is not None and not Path(texture_path).is_file():
         return invalid(f"missing texture {texture_path} for mesh {mesh_path}")
+    texture_problem = obj_texture_problem(mesh_path) if texture_path is None else None  # an explicit one replaces it
     try:
         mesh = load_object_mesh(fields["mesh_uri"], fields["texture_uri"], units)
     except ScoutError as exc:  # the loader's message already names the file
@@ -151,11 +183,12 @@ def make_record(dataset: str, name: str, category: str, mesh_path: Path, units: 
     report = inspect_mesh(mesh)
     measured = dict(n_vertices=report.n_vertices, n_faces=report.n_faces, watertight=report.watertight,
                     bounding_radius=report.bounding_radius)
-    if report.problems:
+    if report.problems or texture_problem:
         absurd = report.bounding_radius > 0 and not (
             MIN_BOUNDING_RADIUS_M <= report.bounding_radius <= MAX_BOUNDING_RADIUS_M)
         advice = units_advice(report.bounding_radius, units) if absurd else ""
-        return invalid(f"{mesh_path}: " + "; ".join(report.problems) + advice, **measured)
+        problems = [f"{mesh_path}: " + "; ".join(report.problems) + advice] if report.problems else []
+        return invalid("; ".join(problems + ([texture_problem] if texture_problem else [])), **measured)
     return ObjectRecord(**fields, **measured)
 
 
