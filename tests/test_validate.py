@@ -50,6 +50,7 @@ def test_unsafe_names_are_refused(tmp_path, name):
 
 def test_record_from_disk_turns_an_unsafe_name_into_an_invalid_record(tmp_path):
     obj = write_textured_obj(tmp_path / "m.obj")
+    write_texture(tmp_path / "texture.png")  # the texture its MTL names
     record = record_from_disk("d", "../evil", "c", obj)
     assert not record.valid and "not a safe path component" in record.error
     assert record.name.startswith("unsafe-") and record.source_meta["unsafe_name"] == "../evil"
