@@ -135,7 +135,7 @@ def local_cluster_kwargs(workers: int) -> dict:
     return {"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None,
             "host": "127.0.0.1", "env": {"LP_NUM_THREADS": str(share)},
             # the scheduler's HTTP routes on a free port: its default 8787 warns on stderr when another cluster has it
-            "scheduler_kwargs": {"dashboard_address": ":0"}}
+            "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"}}  # ":0" listened on every interface
 
 
 def dask_task_runner(address: str | None = None, workers: int = 2):
