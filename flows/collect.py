@@ -76,6 +76,15 @@ def _bar(stream: IO[str]):
                         TextColumn("ETA"), TimeRemainingColumn(), console=Console(file=stream))
 
 
+def failure_text(exc: BaseException) -> str:
+    """One line for a failed task; a worker that died under it (out of memory, killed) says so and what to do."""
+    text = f"{type(exc).__name__}: {exc}"
+    if type(exc).__name__ == "KilledWorker":
+        text += (" -- a Dask worker died running it (out of memory, or killed); its cells stay missing and the next "
+                 "run retries them (give workers more memory, e.g. fewer --workers)")
+    return text
+
+
 @dataclass(frozen=True)
 class Collected:
     """What a stage's futures gave: rows stored, one 'label: error' line per failed future, and how many units
@@ -102,7 +111,7 @@ def collect(futures: Sequence, labels: Sequence[str], store: Callable[[Any], int
             try:
                 result = future.result()
             except Exception as exc:  # a task's own error: recorded, reported, and retried by the next run
-                failures.append(f"{labels[i]}: {type(exc).__name__}: {exc}")
+                failures.append(f"{labels[i]}: {failure_text(exc)}")
                 failed_index.append(i)
             else:
                 stored += store(result)

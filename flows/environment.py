@@ -15,6 +15,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from scout.errors import ScoutError
+
 OFFLINE_ENV = {
     "DO_NOT_TRACK": "1",
     "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
@@ -43,6 +45,13 @@ def configure_environment(data_dir: Path) -> None:
         dask.config.refresh()
 
 
+SERVER_START_TIMEOUT_S = 120
+
+
+class PrefectServerError(ScoutError):
+    """The loopback Prefect API server did not start."""
+
+
 @contextmanager
 def prefect_api(data_dir: Path) -> Iterator[str]:
     """Yield the API URL this run uses, starting (and afterwards stopping) a loopback server if needed."""
@@ -53,7 +62,13 @@ def prefect_api(data_dir: Path) -> Iterator[str]:
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
     server = loopback_server()
-    server.start(timeout=120)
+    try:
+        server.start(timeout=SERVER_START_TIMEOUT_S)
+    except RuntimeError as exc:  # Prefect's own timeout, with the server's output
+        raise PrefectServerError(
+            f"the Prefect API server scout starts on 127.0.0.1 did not answer within {SERVER_START_TIMEOUT_S} s "
+            f"({str(exc)[:160]}); the machine may be overloaded: run again, or start one yourself "
+            "(`prefect server start --host 127.0.0.1`) and export PREFECT_API_URL") from None
     os.environ["PREFECT_API_URL"] = server.api_url  # inherited by Dask worker processes started below
     try:
         with temporary_settings(updates={PREFECT_API_URL: server.api_url}):
