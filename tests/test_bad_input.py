@@ -157,8 +157,9 @@ def test_a_fixed_mesh_replaces_its_invalid_row_and_a_changed_one_drops_what_its_
                             "GROUP BY 1")) for t in ("views", "reconstructions")}
     assert left == {"views": {"plate": 1}, "reconstructions": {"plate": 2}}  # the unchanged object keeps its rows
     assert wh.rows("SELECT count(*) FROM scores") == [(2,)] and wh.rows("SELECT count(*) FROM features") == [(1,)]
-    assert wh.rows("SELECT mesh_sha256 = ? FROM objects WHERE name = 'mug'",
-                   [__import__("scout.ids", fromlist=["file_sha256"]).file_sha256(str(folder / "mug.obj"))]) == [(True,)]
+    from scout.ids import file_sha256
+
+    assert wh.rows("SELECT mesh_sha256 FROM objects WHERE name = 'mug'") == [(file_sha256(str(folder / "mug.obj")),)]
 
 
 @pytest.mark.parametrize("source, build, needles", [

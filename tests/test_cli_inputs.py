@@ -124,7 +124,8 @@ def test_route_costs_refuse_negatives_and_name_configured_scanners(scout_cli, ro
     import json
 
     decision = json.loads(out)
-    assert decision["costs_applied"]["scanner-tsdf@16"] is None and decision["model"] not in ("lathe", "scanner-tsdf@16")
+    assert decision["costs_applied"]["scanner-tsdf@16"] is None
+    assert decision["model"] not in ("lathe", "scanner-tsdf@16")
 
 
 def test_a_hand_edited_router_cost_stops_routing(scout_cli, router_dir, images, tmp_path):

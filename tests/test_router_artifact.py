@@ -329,3 +329,12 @@ def test_a_pickle_disguised_as_an_artifact_is_never_unpickled(costed, tmp_path):
     with pytest.raises(ArtifactError, match="not valid JSON"):
         load_router(costed)
     assert not marker.exists()
+
+
+def test_a_save_killed_mid_way_leaves_nothing_the_next_save_keeps(tmp_path, data):
+    """kill -9 during save_router leaves .<name>.tmp-<pid> behind; the next save of that artifact removes it."""
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".router.tmp-{int(dead.stdout)}"
+    (stale / "half").mkdir(parents=True)
+    save_router(fitted("mean", data), tmp_path / "router", meta_for(data))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["router"]

@@ -69,6 +69,7 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
     if path.exists() and not overwrite:
         raise ArtifactError(f"{path} already exists; pass overwrite=True or choose another path")
     state, arrays = router.state()
+    _remove_stale_temporaries(path)
     tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -109,6 +110,24 @@ def save_router(router: Router, path: str | Path, meta: ArtifactMeta, overwrite:
         tmp.rename(path)
     fsync_dir(path.parent)
     return path
+
+
+def _remove_stale_temporaries(path: Path) -> None:
+    """Drop the temporary folders a save of ``path`` killed mid-way left behind (their process is gone)."""
+    for stale in path.parent.glob(f".{path.name}.*-*"):
+        kind, _, pid = stale.name.rpartition("-")
+        if kind.endswith((".tmp", ".old")) and pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _read_document(path: Path) -> dict[str, Any]:
