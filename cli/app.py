@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Optional
 
@@ -23,6 +24,16 @@ def main(data_dir: Optional[Path] = typer.Option(
 
 for group in (datasets, stages, pipeline, models, query, route, io, serve, report):
     app.add_typer(group.app)  # nameless: its commands and sub-groups join the top level
+
+class ShutdownNoiseFilter(logging.Filter):
+    """Drops Dask's "Worker process still alive after 4.0 seconds, killing" from a closing LocalCluster (a slow
+    worker exit on a busy machine): printed after the run's last line, with nothing for the user to do."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Worker process still alive after")
+
+
+logging.getLogger("distributed.nanny").addFilter(ShutdownNoiseFilter())
 
 INTERRUPTED = ("[yellow]interrupted[/yellow]: every task that finished is stored; run the same command again "
                "to resume with what is missing")

@@ -79,6 +79,7 @@ def pipeline(
     config = PipelineConfig(datasets=datasets, protocols=split_list(protocol), lightings=split_list(lighting),
                             size=size, models=split_list(models) if models else None,
                             metrics=split_list(metrics) if metrics else None, eval_metrics=split_list(eval_metrics),
+                            train_metric=(split_list(eval_metrics) or ["dcd"])[0],  # trained on what is evaluated
                             routers=parse_routers(routers), seeds=parse_seeds(seeds),
                             stages=tuple(split_list(stages)) if stages else STAGES)
     run_pipeline_cli(config, dask_address, workers)

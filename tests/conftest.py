@@ -25,3 +25,23 @@ def prefect_server(tmp_path_factory):
     from flows.environment import prefect_api
     with prefect_api(tmp_path_factory.mktemp("prefect")) as url:
         yield url
+
+
+@pytest.fixture
+def scout_cli(capsys):
+    """``scout ARGS`` in this process: (exit status, stdout, stderr); os.environ is restored afterwards (the CLI
+    sets scout's Prefect and Dask settings in it)."""
+    from cli.app import run
+
+    def call(*argv: str) -> tuple[int, str, str]:
+        saved = dict(os.environ)
+        try:
+            with pytest.raises(SystemExit) as stopped:
+                run(list(argv))
+        finally:
+            os.environ.clear()
+            os.environ.update(saved)
+        out = capsys.readouterr()
+        return stopped.value.code or 0, out.out, out.err
+
+    return call

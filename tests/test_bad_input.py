@@ -20,25 +20,6 @@ from warehouse import Warehouse
 TABLES = ("datasets", "objects", "views", "reconstructions", "registrations", "scores", "features")
 
 
-@pytest.fixture
-def scout_cli(capsys):
-    """``scout ARGS`` in this process: (exit status, stdout, stderr); the environment is restored afterwards."""
-    from cli.app import run
-
-    def call(*argv: str) -> tuple[int, str, str]:
-        saved = dict(os.environ)
-        try:
-            with pytest.raises(SystemExit) as stopped:
-                run(list(argv))
-        finally:
-            os.environ.clear()
-            os.environ.update(saved)
-        out = capsys.readouterr()
-        return stopped.value.code or 0, out.out, out.err
-
-    return call
-
-
 def snapshot(data_dir: Path, besides: str = "") -> dict:
     """Every row of every table (but those of dataset ``besides``)."""
     wh = Warehouse(data_dir, read_only=True)

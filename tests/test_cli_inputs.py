@@ -19,25 +19,6 @@ REPO = Path(__file__).resolve().parents[1]
 MODELS = ["lathe", "superquadric", "support-extrude", "mirror-complete", "scanner-tsdf@16"]
 
 
-@pytest.fixture
-def scout_cli(capsys):
-    """``scout ARGS`` in this process: (exit status, stdout, stderr); the environment is restored afterwards."""
-    from cli.app import run
-
-    def call(*argv: str) -> tuple[int, str, str]:
-        saved = dict(os.environ)
-        try:
-            with pytest.raises(SystemExit) as stopped:
-                run(list(argv))
-        finally:
-            os.environ.clear()
-            os.environ.update(saved)
-        out = capsys.readouterr()
-        return stopped.value.code, out.out, out.err
-
-    return call
-
-
 def one_line(result: tuple[int, str, str], *needles: str) -> str:
     code, out, err = result
     lines = [line for line in err.splitlines() if line.strip()]

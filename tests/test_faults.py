@@ -36,9 +36,9 @@ PIPELINE = ["pipeline", "--source", "builtin", "--objects", str(OBJECTS), "--pro
             "--lighting", "flash", "--size", "48", "--models", ",".join(MODELS), "--metrics", "cd_l2",
             "--eval-metrics", "cd_l2", "--routers", ",".join(ROUTERS), "--seeds", "50-53", "--workers", "1"]
 # What each kill waits for: a stage's first progress line (printed once its first task's rows are stored), or, for
-# the one-task stages, Prefect reporting its task RUNNING.
-KILL_AT = [("generate", "line"), ("reconstruct", "line"), ("score", "line"), ("features", "extract-features"),
-           ("train", "train-router"), ("evaluate", "line")]
+# the one-task stages, Prefect reporting the stage's flow RUNNING.
+KILL_AT = [("generate", "line"), ("reconstruct", "line"), ("score", "line"), ("features", "flow"),
+           ("train", "flow"), ("evaluate", "line")]
 STAGE_TIMEOUT_S = 420
 
 
@@ -68,22 +68,22 @@ def ended(proc: subprocess.Popen, what: str) -> AssertionError:
     return AssertionError(f"the run ended (exit {proc.wait()}) before {what}: {proc.stderr.read()[-3000:]}")
 
 
-def task_running(api_url: str, task_name: str, since: float, proc: subprocess.Popen) -> None:
-    """Poll Prefect's API until a task run named ``task_name`` that started after ``since`` is RUNNING."""
+def flow_running(api_url: str, flow: str, since: float, proc: subprocess.Popen) -> str:
+    """Poll Prefect's API until this run's ``flow`` (a stage) is RUNNING; returns the flow run's id."""
     import httpx
 
+    query = {"flows": {"name": {"any_": [flow]}}, "flow_runs": {"state": {"type": {"any_": ["RUNNING"]}}},
+             "sort": "START_TIME_DESC", "limit": 5}
     deadline = time.monotonic() + STAGE_TIMEOUT_S
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise ended(proc, f"{task_name} ran")
-        runs = httpx.post(f"{api_url}/task_runs/filter", json={"sort": "EXPECTED_START_TIME_DESC", "limit": 50},
-                          timeout=30).json()
-        for run in runs:  # runs killed by earlier tests stay RUNNING in the API: only this run's count
-            started = datetime.fromisoformat(run["start_time"]).timestamp() if run.get("start_time") else 0.0
-            if run["name"].startswith(task_name) and run["state_type"] == "RUNNING" and started >= since:
-                return
+            raise ended(proc, f"its {flow} flow ran")
+        for run in httpx.post(f"{api_url}/flow_runs/filter", json=query, timeout=30).json():
+            # runs killed by earlier tests stay RUNNING in the API: only one that started after this launch counts
+            if run.get("start_time") and datetime.fromisoformat(run["start_time"]).timestamp() >= since:
+                return run["id"]
         time.sleep(0.2)
-    raise AssertionError(f"no {task_name} task RUNNING within {STAGE_TIMEOUT_S} s")
+    raise AssertionError(f"no {flow} flow RUNNING within {STAGE_TIMEOUT_S} s")
 
 
 def listening(pids: list[int]) -> set[str]:
@@ -194,7 +194,7 @@ def kill_in(stage: str, trigger: str, data_dir: Path, api: str | None, address: 
     """One run killed with kill -9 once ``trigger`` shows it inside ``stage``; what the kill left, recorded."""
     since = time.time()
     proc = launch(data_dir, api, address)
-    seen = progress_line(proc, stage) if trigger == "line" else task_running(api, trigger, since, proc)
+    seen = progress_line(proc, stage) if trigger == "line" else flow_running(api, stage, since, proc)
     pids = [proc.pid] + [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
     kill = {"stage": stage, "seen": seen, "listening": listening(pids), "orphans": kill_and_wait_for_orphans(proc)}
     return {**kill, "counts": counts(data_dir), "problems": warehouse_problems(data_dir)}
