@@ -12,6 +12,17 @@ from typer._click.exceptions import NoArgsIsHelpError  # typer 0.29 vendors clic
 from cli import datasets, io, models, pipeline, query, report, route, serve, stages
 from cli.context import err, print_error, set_data_dir
 
+
+class ShutdownNoiseFilter(logging.Filter):
+    """Drops Dask's "Worker process still alive after 4.0 seconds, killing" from a closing LocalCluster (a slow
+    worker exit on a busy machine): printed after the run's last line, with nothing for the user to do."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Worker process still alive after")
+
+
+logging.getLogger("distributed.nanny").addFilter(ShutdownNoiseFilter())
+
 app = typer.Typer(help="scout: which 3D reconstruction model should a robot run on this image, under these costs?",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 
@@ -24,16 +35,6 @@ def main(data_dir: Optional[Path] = typer.Option(
 
 for group in (datasets, stages, pipeline, models, query, route, io, serve, report):
     app.add_typer(group.app)  # nameless: its commands and sub-groups join the top level
-
-class ShutdownNoiseFilter(logging.Filter):
-    """Drops Dask's "Worker process still alive after 4.0 seconds, killing" from a closing LocalCluster (a slow
-    worker exit on a busy machine): printed after the run's last line, with nothing for the user to do."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return not record.getMessage().startswith("Worker process still alive after")
-
-
-logging.getLogger("distributed.nanny").addFilter(ShutdownNoiseFilter())
 
 INTERRUPTED = ("[yellow]interrupted[/yellow]: every task that finished is stored; run the same command again "
                "to resume with what is missing")

@@ -2,14 +2,16 @@
 that injects a fault on the cells a control file names, identified by the reconstruction's vertex and face counts.
 
 The control file (``$SCOUT_TEST_FAULTS``) is JSON: ``{"raise": [[V, F], ...], "oom": [[V, F], ...]}``; "raise"
-raises, "oom" allocates 128 MB blocks until the Dask nanny kills the worker for its memory (capped at 6 GB so a
-worker without a memory limit fails with MemoryError instead of taking the machine).
+raises, "oom" allocates 128 MB blocks, pausing briefly between them so the Dask nanny's memory monitor sees them,
+until the nanny kills the worker for its memory (capped at 3 GB: a worker without a memory limit fails with
+MemoryError instead of taking the machine).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +20,7 @@ from scout.metrics.chamfer import chamfer_l1
 from scout.metrics.contract import Metric, ScoringPair
 
 OOM_BLOCK_BYTES = 128 << 20
-OOM_CAP_BYTES = 6 << 30
+OOM_CAP_BYTES = 3 << 30
 
 
 class InjectedFault(RuntimeError):
@@ -57,5 +59,6 @@ class FaultInjectingChamfer(Metric):
             hog = []
             while len(hog) * OOM_BLOCK_BYTES < OOM_CAP_BYTES:
                 hog.append(np.ones(OOM_BLOCK_BYTES, np.uint8))
+                time.sleep(0.05)
             raise MemoryError("the fault plugin's allocation reached its cap without being killed")
         return chamfer_l1(pair.nearest("recon", self.n_points)[0], pair.nearest("gt", self.n_points)[0])
