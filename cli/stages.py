@@ -149,7 +149,7 @@ def train(
     dataset: Dataset = None,
     extractor: str = typer.Option("handcrafted", help="Feature extractor."),
     out: Optional[Path] = typer.Option(None, help="Artifact directory (default: artifacts/routers/<run_id>)."),
-    seed: int = typer.Option(0, help="Training seed."),
+    seed: int = typer.Option(0, min=0, help="Training seed."),
 ) -> None:
     """Train one router on the whole score matrix and save it as a safe artifact (computing missing features
     first)."""

@@ -262,12 +262,17 @@ def memory_limited_cluster(plugin, tmp_path_factory):
 
     control = tmp_path_factory.mktemp("faults-control") / "faults.json"
     control.write_text("{}")
-    paths = [str(plugin), str(REPO / "tests" / "plugins"), str(REPO)]
-    env = {"PYTHONPATH": os.pathsep.join(paths), "SCOUT_TEST_FAULTS": str(control), "OMP_NUM_THREADS": "1"}
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # the first death fails the task
-        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, memory_limit="1.5GB",
-                          host="127.0.0.1", dashboard_address=None, env=env) as cluster:
-            yield cluster.scheduler_address, control
+    paths = [str(plugin), str(REPO / "tests" / "plugins")]
+    sys.path[:0] = paths  # spawned workers start with this sys.path, where the plugin's entry point is found
+    env = {"SCOUT_TEST_FAULTS": str(control), "OMP_NUM_THREADS": "1"}
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # the first death fails the task
+            with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, memory_limit="1.5GB",
+                              host="127.0.0.1", dashboard_address=None, env=env) as cluster:
+                yield cluster.scheduler_address, control
+    finally:
+        for path in paths:
+            sys.path.remove(path)
 
 
 def test_a_raising_metric_and_an_out_of_memory_worker_lose_only_their_cells(chain, memory_limited_cluster, plugin,
@@ -279,7 +284,6 @@ def test_a_raising_metric_and_an_out_of_memory_worker_lose_only_their_cells(chai
     from scout.metrics.registry import list_metrics, register_metric
     from tasks.artifacts import read_bytes
 
-    sys.path[:0] = [str(plugin), str(REPO / "tests" / "plugins")]
     from scout_test_faults import FaultInjectingChamfer
 
     if "test_fault_cd" not in {m.name for m in list_metrics(include_opt_in=True)}:
