@@ -1,5 +1,7 @@
 """Checks of a stage's inputs that need no cluster, run before Prefect and Dask start (those take ~13 s):
-unknown datasets, models, metrics, routers, extractors, and too few objects for the routers' folds."""
+catalog counts and units, unknown datasets, models, metrics, routers, extractors, subspaces, cost families and
+seeds, and too few objects for the routers' folds. The flows repeat the ones that need no warehouse (deployments
+skip the CLI)."""
 
 from __future__ import annotations
 
@@ -8,6 +10,17 @@ from collections.abc import Sequence
 from scout.errors import InvalidInputError
 from warehouse import Warehouse
 from warehouse.lookups import dataset_names, fully_scored_objects
+
+
+def check_catalog_options(source: str, objects: int | None, limit: int | None, units: str | None) -> None:
+    """Counts of at least one object, and units only where a source takes them (a folder of meshes)."""
+    for option, value in (("--objects", objects), ("--limit", limit)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise InvalidInputError(f"{option} must be a whole number >= 1, got {value!r}")
+    if objects is not None and source != "builtin":
+        raise InvalidInputError(f"--objects is the size of a builtin dataset; for {source!r} use --limit")
+    if units is not None and source != "folder":
+        raise InvalidInputError(f"--units applies to folder datasets (source {source!r} has its own units)")
 
 
 def check_dataset(wh: Warehouse, dataset: str | None) -> None:
@@ -32,6 +45,24 @@ def check_routers(names: Sequence[str]) -> None:
 
     for name in names:
         router_class(name)
+
+
+def check_evaluation_options(subspaces: Sequence[str] | None, families: Sequence[str] | None,
+                             seeds: Sequence[int] | None) -> None:
+    """Subspaces, cost families and seeds the evaluation protocol knows (None: its defaults)."""
+    from scout.routing.evaluation.deferral import FAMILIES
+    from scout.routing.evaluation.grids import SUBSPACES
+
+    for what, given, known in (("subspaces", subspaces, SUBSPACES), ("cost families", families, FAMILIES)):
+        unknown = sorted(set(given or ()) - set(known))
+        if unknown:
+            raise InvalidInputError(f"unknown {what} {unknown}; use {', '.join(known)} or all")
+    if seeds is not None:
+        if not seeds:
+            raise InvalidInputError("no seeds given; pass seeds like 50-199 or 50,51")
+        bad = sorted({s for s in seeds if isinstance(s, bool) or not isinstance(s, int) or s < 0})
+        if bad:
+            raise InvalidInputError(f"seeds must be integers >= 0, got {bad[:5]}")
 
 
 def check_extractor(wh: Warehouse, extractor: str, dataset: str | None) -> tuple[str, str]:

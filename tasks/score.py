@@ -39,12 +39,13 @@ def _stored(row: dict) -> Registration:
                         chamfer_after=row["chamfer_after"], seconds=0.0)
 
 
-def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list[dict]]:
-    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute."""
+def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list]:
+    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute;
+    ``errors`` lists the (recon_id, metric) cells whose metric raised (not stored: the next run retries them)."""
     config = RegistrationConfig()
     # Geometry only: the texture does not change the mesh's vertices or faces, and decoding it costs time.
     gt = load_object_mesh(obj["mesh_uri"], None, obj.get("units") or "m")
-    out: dict[str, list[dict]] = {"registrations": [], "scores": []}
+    out: dict[str, list] = {"registrations": [], "scores": [], "errors": []}
     try:
         target = prepare_target(gt, config, seed)
     except (ScoutError, ValueError) as exc:  # an unusable ground truth: every cell scores as a failure
@@ -76,7 +77,11 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
         for m in cell["metrics"]:
             metric = get_metric(m["metric"])
             start = time.perf_counter()
-            value = metric.score(pair)
+            try:
+                value = metric.score(pair)
+            except Exception as exc:  # the metric's own fault, not the model's: this cell stays missing, the rest lands
+                out["errors"].append(f"{cell['recon_id']} {metric.name}: {type(exc).__name__}: {exc}")
+                continue
             out["scores"].append(ScoreRow(
                 recon_id=cell["recon_id"], metric=metric.name, metric_version=metric.version, value=float(value),
                 failed=False, seconds=time.perf_counter() - start, registration_version=reg.version).to_row())
