@@ -15,24 +15,28 @@ from flows.collect import drain
 from schemas.rows import MetricRow
 from scout.metrics.registry import get_metric, list_metrics
 from scout.register import RegistrationConfig
-from tasks.score import score_object_cells
+from tasks.score import same_mesh_groups, score_object_cells
 from warehouse import Warehouse
 from warehouse.lookups import valid_objects
 from warehouse.plan import plan_missing_scores
 from warehouse.views import refresh_wide_views
 
 
-CHUNK = 6  # reconstructions per task: enough to share an object's ground-truth cache, small enough to balance
+# Distinct meshes per task: the ground truth's side (~0.26 s per task: its samples, trees, 24 renders and
+# occupancy) is then ~2% of a task's work, and an object's 15-60 meshes still split into tasks to balance.
+CHUNK = 12
 
 
 def balanced_tasks(plan: dict[str, list[dict]], chunk: int = CHUNK) -> list[tuple[str, list[dict]]]:
-    """(object_id, cells) tasks: each object's cells in near-equal chunks of at most ``chunk``, largest first,
-    so the last tasks to finish are short ones and the workers end together (longest-processing-time order)."""
+    """(object_id, cells) tasks: each object's distinct meshes in near-equal chunks of at most ``chunk``, the cells
+    sharing a mesh in one task (they are scored once and stored together), largest first, so the last tasks to
+    finish are short ones and the workers end together (longest-processing-time order)."""
     tasks = []
     for oid, cells in plan.items():
-        parts = np.array_split(np.arange(len(cells)), -(-len(cells) // chunk))  # near-equal, larger first
-        tasks += [(oid, [cells[i] for i in part]) for part in parts]
-    return sorted(tasks, key=lambda task: -len(task[1]))  # stable: ties keep the plan's order
+        groups = list(same_mesh_groups(cells))
+        parts = np.array_split(np.arange(len(groups)), -(-len(groups) // chunk))  # near-equal, larger first
+        tasks += [(oid, len(part), [cell for i in part for cell in groups[i]]) for part in parts]
+    return [(oid, cells) for oid, _, cells in sorted(tasks, key=lambda task: -task[1])]  # stable: ties keep order
 
 
 def select_metrics(names: list[str] | None):
@@ -52,7 +56,7 @@ def plan_score(wh: Warehouse, metrics, dataset: str | None = None) -> dict[str, 
     cells: dict[str, dict] = {}
     for row in missing:
         cell = cells.setdefault(row["recon_id"], {k: row[k] for k in (
-            "recon_id", "object_id", "status", "mesh_uri", "registration")} | {"metrics": []})
+            "recon_id", "object_id", "status", "mesh_uri", "mesh_sha256", "registration")} | {"metrics": []})
         cell["metrics"].append({"metric": row["metric"], "metric_version": row["metric_version"]})
     by_object: dict[str, list[dict]] = defaultdict(list)
     for cell in cells.values():
@@ -81,6 +85,8 @@ def score_flow(data_dir: str, metrics: list[str] | None = None, dataset: str | N
     totals["scores"], failures = drain(futures, [objects[oid]["name"] for oid, _ in tasks], store, "score",
                                        [len(cells) for _, cells in tasks], "reconstructions")
     refresh_wide_views(wh, [m.name for m in chosen])
+    meshes = sum(len(list(same_mesh_groups(cells))) for _, cells in tasks)  # what was registered and scored
     return {"stage": "score", "computed": totals["scores"], "registered": totals["registrations"],
+            "reconstructions": sum(len(cells) for _, cells in tasks), "distinct_meshes": meshes,
             "failed": totals["failed"], "failures": failures,
             "seconds": round(time.perf_counter() - start, 2)}

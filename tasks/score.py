@@ -2,13 +2,18 @@
 
 The ground truth loads and is prepared once per object (its normalization, registration samples and
 every metric's ground-truth side are shared by all its reconstructions); a registration is computed once
-per reconstruction and reused by every metric (stored transforms are applied, not recomputed).
+per distinct mesh and reused by every metric (stored transforms are applied, not recomputed).
+Reconstructions with byte-identical meshes (the same ``mesh_sha256``: a model that ignores the lighting
+gives one mesh for a view's flash and surround renders) are registered and scored once: registration and
+scores are functions of (ground truth, mesh bytes, versions, seed) alone, since every sample seed hashes the
+mesh's content and never its recon_id. Each of them still gets its own rows.
 """
 
 from __future__ import annotations
 
 import io
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import trimesh
@@ -19,7 +24,8 @@ from scout.catalog.mesh_io import load_object_mesh
 from scout.errors import ScoutError
 from scout.metrics.contract import ScoringPair
 from scout.metrics.registry import get_metric
-from scout.register import Registration, RegistrationConfig, prepare_target, register_meshes, registered_recon
+from scout.register import (Registration, RegistrationConfig, RegistrationTarget, prepare_target, register_meshes,
+                            registered_recon)
 from tasks.artifacts import read_bytes
 
 
@@ -39,8 +45,62 @@ def _stored(row: dict) -> Registration:
                         chamfer_after=row["chamfer_after"], seconds=0.0)
 
 
+def _registration_row(recon_id: str, reg: Registration) -> dict:
+    return RegistrationRow(recon_id=recon_id, method=reg.method, method_version=reg.version,
+                           transform=np.asarray(reg.transform).ravel().tolist(), params=reg.params,
+                           chamfer_before=reg.chamfer_before, chamfer_after=reg.chamfer_after,
+                           seconds=reg.seconds).to_row()
+
+
+def same_mesh_groups(cells: list[dict]) -> Iterator[list[dict]]:
+    """The cells in groups that share one mesh (by mesh_sha256), in first-seen order; a cell without a hash
+    or without a usable mesh is a group of its own."""
+    groups: dict[str, list[dict]] = {}
+    for cell in cells:
+        usable = cell.get("status") == "ok" and cell.get("mesh_uri") and cell.get("mesh_sha256")
+        groups.setdefault(f"sha:{cell['mesh_sha256']}" if usable else f"recon:{cell['recon_id']}", []).append(cell)
+    return iter(groups.values())
+
+
+def _score_group(group: list[dict], gt: trimesh.Trimesh, target: RegistrationTarget, config: RegistrationConfig,
+                 seed: int, base: ScoringPair | None, out: dict[str, list[dict]]) -> ScoringPair | None:
+    """Rows of one group of reconstructions sharing a mesh: one registration, each metric computed once."""
+    first = group[0]
+    if first["status"] != "ok" or not first["mesh_uri"]:
+        out["scores"] += _failure_rows(first, first["status"])
+        return base
+    try:
+        recon = _load_recon(first["mesh_uri"])
+        stored = next((c["registration"] for c in group if c.get("registration") is not None), None)
+        reg = _stored(stored) if stored is not None else register_meshes(recon, gt, config, seed=seed, target=target)
+        for cell in group:
+            if cell.get("registration") is None:
+                out["registrations"].append(_registration_row(cell["recon_id"], reg))
+        recon_n = registered_recon(recon, reg)
+        pair = (base.with_recon(recon_n) if base is not None
+                else ScoringPair(recon_n, target.mesh, seed=seed, metres_per_unit=target.radius))
+    except (ScoutError, ValueError) as exc:  # an unusable mesh scores as a failure, with the reason kept
+        for cell in group:
+            out["scores"] += _failure_rows(cell, str(exc))
+        return base
+    computed: dict[tuple[str, str], tuple[float, float]] = {}  # (metric, version) -> (value, seconds)
+    for cell in group:
+        for m in cell["metrics"]:
+            metric = get_metric(m["metric"])
+            key = (metric.name, metric.version)
+            if key not in computed:
+                start = time.perf_counter()
+                computed[key] = (float(metric.score(pair)), time.perf_counter() - start)
+            value, seconds = computed[key]
+            out["scores"].append(ScoreRow(
+                recon_id=cell["recon_id"], metric=metric.name, metric_version=metric.version, value=value,
+                failed=False, seconds=seconds, registration_version=reg.version).to_row())
+    return base or pair
+
+
 def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[str, list[dict]]:
-    """``cells``: recon_id, status, mesh_uri, ``registration`` (stored row or None), ``metrics`` to compute."""
+    """``cells``: recon_id, status, mesh_uri, mesh_sha256 (optional), ``registration`` (stored row or None),
+    ``metrics`` to compute."""
     config = RegistrationConfig()
     # Geometry only: the texture does not change the mesh's vertices or faces, and decoding it costs time.
     gt = load_object_mesh(obj["mesh_uri"], None, obj.get("units") or "m")
@@ -51,35 +111,8 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
         out["scores"] = [row for cell in cells for row in _failure_rows(cell, str(exc))]
         return out
     base: ScoringPair | None = None  # shares the ground truth's samples, trees and renders across reconstructions
-    for cell in cells:
-        if cell["status"] != "ok" or not cell["mesh_uri"]:
-            out["scores"] += _failure_rows(cell, cell["status"])
-            continue
-        try:
-            recon = _load_recon(cell["mesh_uri"])
-            if cell.get("registration") is None:
-                reg = register_meshes(recon, gt, config, seed=seed, target=target)
-                out["registrations"].append(RegistrationRow(
-                    recon_id=cell["recon_id"], method=reg.method, method_version=reg.version,
-                    transform=np.asarray(reg.transform).ravel().tolist(), params=reg.params,
-                    chamfer_before=reg.chamfer_before, chamfer_after=reg.chamfer_after,
-                    seconds=reg.seconds).to_row())
-            else:
-                reg = _stored(cell["registration"])
-            recon_n = registered_recon(recon, reg)
-            pair = (base.with_recon(recon_n) if base is not None
-                    else ScoringPair(recon_n, target.mesh, seed=seed, metres_per_unit=target.radius))
-            base = base or pair
-        except (ScoutError, ValueError) as exc:  # an unusable mesh scores as a failure, with the reason kept
-            out["scores"] += _failure_rows(cell, str(exc))
-            continue
-        for m in cell["metrics"]:
-            metric = get_metric(m["metric"])
-            start = time.perf_counter()
-            value = metric.score(pair)
-            out["scores"].append(ScoreRow(
-                recon_id=cell["recon_id"], metric=metric.name, metric_version=metric.version, value=float(value),
-                failed=False, seconds=time.perf_counter() - start, registration_version=reg.version).to_row())
+    for group in same_mesh_groups(cells):
+        base = _score_group(group, gt, target, config, seed, base, out)
     return out
 
 

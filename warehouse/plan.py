@@ -44,13 +44,13 @@ def plan_missing_reconstructions(wh: Warehouse, expected: list[dict], retry_fail
 def plan_missing_scores(wh: Warehouse, metrics: list[tuple[str, str]], registration_version: str,
                         dataset: str | None = None) -> list[dict]:
     """One row per (reconstruction of a current model version of a valid object, wanted metric version)
-    without a score, with the reconstruction's stored registration of ``registration_version`` (or None)."""
+    without a score, with its mesh's hash and its stored registration of ``registration_version`` (or None)."""
     wanted = pa.table({"metric": [m for m, _ in metrics], "metric_version": [v for _, v in metrics]},
                       schema=pa.schema([("metric", pa.string()), ("metric_version", pa.string())]))
     with wh.connect(read_only=True) as con:
         con.register("wanted", wanted)
         rows = con.execute("""
-            SELECT r.recon_id, r.object_id, r.status, r.mesh_uri, w.metric, w.metric_version,
+            SELECT r.recon_id, r.object_id, r.status, r.mesh_uri, r.mesh_sha256, w.metric, w.metric_version,
                    g.transform, g.method, g.method_version, g.chamfer_before, g.chamfer_after, g.params
             FROM reconstructions r
             JOIN current_models cm ON cm.model = r.model AND cm.model_version = r.model_version
@@ -64,12 +64,13 @@ def plan_missing_scores(wh: Warehouse, metrics: list[tuple[str, str]], registrat
             WHERE o.valid AND o.mesh_uri IS NOT NULL AND (? IS NULL OR o.dataset = ?)
             ORDER BY r.object_id, r.recon_id, w.metric""", [registration_version, dataset, dataset]).fetchall()
     out = []
-    for recon, obj, status, mesh_uri, metric, version, transform, method, method_version, before, after, params in rows:
+    for recon, obj, status, mesh_uri, sha, metric, version, transform, method, method_version, before, after, params \
+            in rows:
         registration = None if method is None else {
             "transform": transform, "method": method, "method_version": method_version, "chamfer_before": before,
             "chamfer_after": after, "params": json.loads(params) if params else {}}
-        out.append({"recon_id": recon, "object_id": obj, "status": status, "mesh_uri": mesh_uri, "metric": metric,
-                    "metric_version": version, "registration": registration})
+        out.append({"recon_id": recon, "object_id": obj, "status": status, "mesh_uri": mesh_uri, "mesh_sha256": sha,
+                    "metric": metric, "metric_version": version, "registration": registration})
     return out
 
 
