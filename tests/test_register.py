@@ -22,7 +22,7 @@ from scout.metrics.sampling import sample_surface
 from scout.register import (RegistrationConfig, apply_registration, normalize_unit_sphere, prepare_target,
                             register_meshes, registered_recon)
 from scout.register.ddm import (Adam, DdmSettings, cosine_lr, ddm_loss_and_grad, ddm_refine, directional_field,
-                                se3_exp, se3_exp_backward, unsigned_distance)
+                                prepare_ddm_target, se3_exp, se3_exp_backward, unsigned_distance)
 from scout.register.global_search import coarse_scores, pca_alignments, rotation_grid
 from scout.register.icp import clamp_scale
 from scout.register.normalize import bounding_ball
@@ -197,10 +197,20 @@ def test_ddm_refines_a_small_misalignment():
     dst, src = sample_surface(gt, 512, 0), sample_surface(gt, 512, 1)
     rotation = Rotation.from_rotvec([0.04, -0.03, 0.02]).as_matrix()
     moved = src @ rotation.T + [0.02, 0.0, -0.01]
-    transform = ddm_refine(moved, dst, DdmSettings(up_ratio=2), seed=0)
+    transform = ddm_refine(moved, dst, DdmSettings(up_ratio=1), seed=0)
     assert angle_deg(transform[:3, :3] @ rotation) < 0.4 * angle_deg(rotation)
     refined = moved @ transform[:3, :3].T + transform[:3, 3]
     assert symmetric_chamfer_l1(refined, dst) < symmetric_chamfer_l1(moved, dst)
+
+
+def test_a_prepared_ddm_target_gives_the_same_transform_and_must_match_its_settings():
+    gt = normalize_unit_sphere(ycb("035_power_drill"))[0]
+    dst, src = sample_surface(gt, 256, 0), sample_surface(gt, 256, 1) @ Rotation.from_rotvec([0.05, 0, 0]).as_matrix()
+    settings = DdmSettings(up_ratio=1, iterations=20)
+    prepared = prepare_ddm_target(dst, settings, seed=3)
+    assert np.array_equal(ddm_refine(src, prepared, settings, seed=3), ddm_refine(src, dst, settings, seed=3))
+    with pytest.raises(InvalidInputError, match="prepare it again"):
+        ddm_refine(src, prepared, settings, seed=4)
 
 
 def test_config_version_and_bounded_scale():

@@ -21,6 +21,8 @@ import numpy as np
 import point_cloud_utils as pcu
 from scipy.linalg import expm
 
+from scout.errors import InvalidInputError
+
 
 def knn(points: np.ndarray, queries: np.ndarray, k: int) -> np.ndarray:
     """Indices (Q, k) of the ``k`` nearest ``points`` to each query (exact, nanoflann)."""
@@ -127,40 +129,68 @@ def cosine_lr(settings: DdmSettings, iteration: int) -> float:
     return float(settings.lr_min + (settings.lr - settings.lr_min) * cosine / 2.0)
 
 
-def ddm_refine(src: np.ndarray, tgt: np.ndarray, settings: DdmSettings = DdmSettings(), seed: int = 0) -> np.ndarray:
+@dataclass(frozen=True, eq=False)
+class DdmTarget:
+    """The pose-independent half of DDM for one target cloud: per iteration, the noisy queries and the target's
+    field there (a function of (tgt, settings, seed) alone, so an object's reconstructions share it)."""
+
+    points: np.ndarray     # (n, 3) target points
+    noisy: np.ndarray      # (iterations, Q, 3) queries: target points + N(0, std^2), up_ratio copies each
+    u_noisy: np.ndarray    # (iterations, Q) target's unsigned distance at the queries
+    v_noisy: np.ndarray    # (iterations, Q, 3) target's directional field at the queries
+    settings: DdmSettings
+    seed: int
+
+
+def prepare_ddm_target(tgt: np.ndarray, settings: DdmSettings = DdmSettings(), seed: int = 0) -> DdmTarget:
+    """Draw every iteration's noisy queries (one call: the same stream as one draw per iteration) and the target
+    field at them, for ``ddm_refine`` of any number of source clouds onto ``tgt``."""
+    generator = np.random.default_rng(seed)
+    tgt = np.asarray(tgt, dtype=np.float64)
+    iterations = settings.iterations
+    noise = generator.normal(0.0, settings.std, (iterations, len(tgt), settings.up_ratio, 3))
+    noisy = (tgt[None, :, None, :] + noise).reshape(-1, 3)
+    v_noisy, _ = directional_field(noisy, tgt[knn(tgt, noisy, settings.k)])
+    return DdmTarget(tgt, noisy.reshape(iterations, -1, 3), unsigned_distance(v_noisy).reshape(iterations, -1),
+                     v_noisy.reshape(iterations, -1, 3), settings, seed)
+
+
+def ddm_refine(src: np.ndarray, tgt: np.ndarray | DdmTarget, settings: DdmSettings = DdmSettings(),
+               seed: int = 0) -> np.ndarray:
     """4x4 rigid transform that moves ``src`` onto ``tgt`` by minimising DDM_P2P from the identity.
 
+    ``tgt``: the target points, or ``prepare_ddm_target(points, settings, seed)`` to share its half of the work.
     Exact shortcuts (a rigid motion x → xR + t preserves distances):
-    - the target field at the noisy queries does not depend on the pose: computed for every iteration at once
-      (the noise drawn in one call is the same stream as one draw per iteration);
+    - the target field at the noisy queries does not depend on the pose: computed for every iteration at once;
     - the K nearest moving-source points of a query q are the original source's at the pulled-back query
       (q − t)Rᵀ, and the field there is the source-frame field times R;
     - the moving source points queried against themselves keep their neighbours and weights, and their field
       is the source-frame field times R: computed once.
     """
-    generator = np.random.default_rng(seed)
-    src, tgt = np.asarray(src, dtype=np.float64), np.asarray(tgt, dtype=np.float64)
-    k, n, iterations = settings.k, len(src), settings.iterations
-    noise = generator.normal(0.0, settings.std, (iterations, len(tgt), settings.up_ratio, 3))
-    noisy = (tgt[None, :, None, :] + noise).reshape(-1, 3)
-    v_noisy_tgt, _ = directional_field(noisy, tgt[knn(tgt, noisy, k)])
-    u_noisy_tgt = unsigned_distance(v_noisy_tgt).reshape(iterations, -1)
-    noisy, v_noisy_tgt = noisy.reshape(iterations, -1, 3), v_noisy_tgt.reshape(iterations, -1, 3)
+    if not isinstance(tgt, DdmTarget):
+        tgt = prepare_ddm_target(tgt, settings, seed)
+    elif tgt.settings != settings or tgt.seed != seed:
+        raise InvalidInputError(f"DDM target was prepared for {tgt.settings} and seed {tgt.seed}, not {settings} and "
+                                f"seed {seed}; prepare it again")
+    src, points = np.asarray(src, dtype=np.float64), tgt.points
+    k, n = settings.k, len(src)
     self_idx = knn(src, src, k)
     v_self, w_self = directional_field(src, src[self_idx])
+    n_noisy = tgt.noisy.shape[1]  # the first n_noisy rows of weights and indices are refilled every iteration
+    weights = np.concatenate([np.empty((n_noisy, k)), w_self])
+    indices = np.concatenate([np.empty((n_noisy, k), dtype=self_idx.dtype), self_idx])
     twist, optimizer = np.zeros(6), Adam(6)
-    for i in range(iterations):
+    for i in range(settings.iterations):
         rotation, translation = se3_exp(twist)
         moved = src @ rotation + translation  # row-vector convention of DDM's Reconstruction_point
-        pulled = (noisy[i] - translation) @ rotation.T
-        noisy_idx = knn(src, pulled, k)
-        v_noisy_src, w_noisy = directional_field(pulled, src[noisy_idx])
-        v_moved_tgt, _ = directional_field(moved, tgt[knn(tgt, moved, k)])
+        pulled = (tgt.noisy[i] - translation) @ rotation.T
+        indices[:n_noisy] = knn(src, pulled, k)
+        v_noisy_src, weights[:n_noisy] = directional_field(pulled, src[indices[:n_noisy]])
+        v_moved_tgt, _ = directional_field(moved, points[knn(points, moved, k)])
         v_src = np.concatenate([v_noisy_src, v_self]) @ rotation
         _, grad_points = ddm_loss_and_grad(
-            v_src, np.concatenate([w_noisy, w_self]), np.concatenate([noisy_idx, self_idx]),
-            np.concatenate([u_noisy_tgt[i], unsigned_distance(v_moved_tgt)]),
-            np.concatenate([v_noisy_tgt[i], v_moved_tgt]), settings.beta, n)
+            v_src, weights, indices, np.concatenate([tgt.u_noisy[i], unsigned_distance(v_moved_tgt)]),
+            np.concatenate([tgt.v_noisy[i], v_moved_tgt]), settings.beta, n)
         grad = se3_exp_backward(twist, src.T @ grad_points, grad_points.sum(axis=0))
         twist = optimizer.step(twist, grad, cosine_lr(settings, i))
     rotation, translation = se3_exp(twist)

@@ -20,7 +20,7 @@ from scout.errors import InvalidInputError
 from scout.ids import stable_hash
 from scout.metrics.chamfer import symmetric_chamfer_l1
 from scout.metrics.sampling import sample_surface
-from scout.register.ddm import DdmSettings, ddm_refine
+from scout.register.ddm import DdmSettings, DdmTarget, ddm_refine, prepare_ddm_target
 from scout.register.global_search import best_hypotheses
 from scout.register.icp import icp, point_cloud
 from scout.register.normalize import normalize_unit_sphere, similarity
@@ -41,10 +41,11 @@ class RegistrationConfig:
     allow_scale: bool = False             # bounded similarity scale in the ICP stage (off: rigid only)
     scale_bounds: tuple[float, float] = (0.8, 1.25)
     skip_search_at_floor: bool = True     # approximate shortcut, see register_meshes
-    # DDM as SCOUT (lr 2e-2, 100 iterations) but on 512 points with 2 noisy queries per target point
-    # instead of the demo's 10: 0.34 s instead of 2.7 s on one core; the chosen pose moves by a median
-    # 0.25 deg and Chamfer by 2e-5 (benchmarks/bench_scoring.py, 10 YCB pairs). None turns DDM off.
-    ddm: DdmSettings | None = field(default_factory=lambda: DdmSettings(up_ratio=2))
+    # DDM as SCOUT (lr 2e-2, 100 iterations) but on 512 points with 1 noisy query per target point
+    # instead of the demo's 10: ~0.2 s instead of 2.7 s on one core; against 1024 x 10 the chosen pose
+    # moves by a median 0.3 deg (benchmarks/bench_scoring.py, 10 YCB pairs; 2 queries per point cost
+    # 0.13 s more and moved it by 0.25). None turns DDM off.
+    ddm: DdmSettings | None = field(default_factory=lambda: DdmSettings(up_ratio=1))
     ddm_points: int = 512                 # DDM runs on the first ddm_points registration samples
     implementation: str = "2"  # 2: DDM in numpy (was torch), the same loss, gradient and Adam steps
 
@@ -114,6 +115,7 @@ class RegistrationTarget:
     tree: cKDTree
     cloud: o3d.geometry.PointCloud     # the first config.icp_points samples, for ICP
     floor: float                       # Chamfer between two samplings of the ground truth
+    ddm: DdmTarget | None              # DDM's pose-independent half on the first config.ddm_points samples
     config: RegistrationConfig
     seed: int
 
@@ -125,7 +127,8 @@ def prepare_target(gt: trimesh.Trimesh, config: RegistrationConfig = Registratio
     dst = sample_surface(gt_n, config.n_samples, seed)
     tree = cKDTree(dst)
     floor = symmetric_chamfer_l1(sample_surface(gt_n, config.n_samples, seed + 1), dst, tree)
-    return RegistrationTarget(gt_n, center, radius, dst, tree, point_cloud(dst[: config.icp_points]), floor,
+    ddm = None if config.ddm is None else prepare_ddm_target(dst[: config.ddm_points], config.ddm, seed)
+    return RegistrationTarget(gt_n, center, radius, dst, tree, point_cloud(dst[: config.icp_points]), floor, ddm,
                               config, seed)
 
 
@@ -175,7 +178,7 @@ def register_meshes(recon: trimesh.Trimesh, gt: trimesh.Trimesh, config: Registr
     ddm_kept, ddm_chamfer = False, None
     if config.ddm is not None:
         moved = transform_points(transform, src[: config.ddm_points])
-        refined = ddm_refine(moved, dst[: config.ddm_points], config.ddm, seed) @ transform
+        refined = ddm_refine(moved, target.ddm, config.ddm, seed) @ transform
         ddm_chamfer = chamfer(refined)
         if ddm_chamfer <= best:  # never let DDM worsen the symmetric Chamfer
             transform, best, ddm_kept = refined, ddm_chamfer, True
