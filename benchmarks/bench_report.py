@@ -36,8 +36,7 @@ def main() -> None:
     args = parser.parse_args()
     repeats = 1 if args.quick else args.repeats
 
-    from flows.pipeline import shared_cluster
-    from flows.environment import configure_environment, dask_task_runner, prefect_api
+    from flows.environment import configure_environment, dask_task_runner, prefect_api, shared_cluster
     from report import build_report
 
     scratch = Path(tempfile.mkdtemp(prefix="bench-report-"))

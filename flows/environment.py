@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 OFFLINE_ENV = {
     "DO_NOT_TRACK": "1",
@@ -45,22 +46,46 @@ def configure_environment(data_dir: Path) -> None:
 @contextmanager
 def prefect_api(data_dir: Path) -> Iterator[str]:
     """Yield the API URL this run uses, starting (and afterwards stopping) a loopback server if needed."""
+    with prefect_api_starting(data_dir) as ready:
+        yield ready()
+
+
+@contextmanager
+def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
+    """As prefect_api, but yields at once a function that waits for the server and returns its URL. The URL is set
+    before the server is up, so processes started meanwhile (the Dask workers) inherit it while it starts."""
     configure_environment(data_dir)
     if os.environ.get("PREFECT_API_URL"):
-        yield os.environ["PREFECT_API_URL"]
+        url = os.environ["PREFECT_API_URL"]
+        yield lambda: url
         return
     from prefect.server.api.server import SubprocessASGIServer
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
     server = SubprocessASGIServer()
-    server.start(timeout=120)
-    os.environ["PREFECT_API_URL"] = server.api_url  # inherited by Dask worker processes started below
+    server.port = server.find_available_port()
+    url = server.api_url
+    executor = ThreadPoolExecutor(1, thread_name_prefix="prefect-api")
+    starting = executor.submit(server.start, 120)
+    executor.shutdown(wait=False)  # its one thread ends when the start does
+
+    def ready() -> str:
+        starting.result()
+        if server.api_url != url:  # another process took the port between the check and the bind
+            raise RuntimeError(f"the Prefect API server moved from {url} to {server.api_url} while Dask workers "
+                               "started with the first; run the command again")
+        return url
+
+    os.environ["PREFECT_API_URL"] = url  # inherited by Dask worker processes started below
     try:
-        with temporary_settings(updates={PREFECT_API_URL: server.api_url}):
-            yield server.api_url
+        with temporary_settings(updates={PREFECT_API_URL: url}):
+            yield ready
     finally:
         os.environ.pop("PREFECT_API_URL", None)
-        flush_api_logs()
+        if starting.done() and starting.exception() is None:
+            flush_api_logs()
+        else:
+            starting.exception()  # wait for a start still under way, so stop() finds its process
         server.stop()
 
 

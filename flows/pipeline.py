@@ -8,13 +8,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from flows.environment import configure_environment, dask_task_runner, prefect_api, shared_cluster
+from flows.environment import configure_environment, dask_task_runner
 from flows.stages import STAGES, default, stage
 
 
 @dataclass
 class PipelineConfig:
-    """What to build: which datasets, views, models, metrics, routers and seeds (defaults: flows/stages.py)."""
+    """What to build: which datasets, views, models, metrics, routers and seeds (defaults: flows/stages.py).
+
+    A dataset spec may name its own ``protocols`` (e.g. ycb13 for the YCB scans only); the others get ``protocols``.
+    """
 
     datasets: list[dict] = field(default_factory=lambda: default("catalog", "datasets"))
     protocols: list[str] = field(default_factory=lambda: default("generate", "protocols"))
@@ -30,11 +33,24 @@ class PipelineConfig:
     stages: tuple[str, ...] = STAGES  # a subset runs only those (in pipeline order), e.g. for benchmarks
 
 
+def dataset_name(spec: dict) -> str:
+    """The warehouse's name of a dataset spec's dataset (flows/catalog.py: its name, else its source)."""
+    return spec.get("name") or spec["source"]
+
+
+def generate_params(config: PipelineConfig, dataset: str | None) -> list[dict]:
+    """One generate run for all datasets, or one per dataset when a spec names its own protocols."""
+    views = {"lightings": config.lightings, "width": config.size, "height": config.size}
+    if not any(spec.get("protocols") for spec in config.datasets):
+        return [{"protocols": config.protocols, **views, "dataset": dataset}]
+    return [{"protocols": spec.get("protocols") or config.protocols, **views, "dataset": dataset_name(spec)}
+            for spec in config.datasets if dataset in (None, dataset_name(spec))]
+
+
 def flow_runs(config: PipelineConfig, dataset: str | None = None) -> list[tuple[str, Callable[..., Any], dict]]:
     """(stage, flow, parameters) of every flow stage the config asks for (all but catalog and report), in order."""
     params = {
-        "generate": [{"protocols": config.protocols, "lightings": config.lightings, "width": config.size,
-                      "height": config.size}],
+        "generate": generate_params(config, dataset),
         "reconstruct": [{"models": config.models}],
         "score": [{"metrics": config.metrics}],
         "features": [{"extractor": config.extractor}],
@@ -42,7 +58,7 @@ def flow_runs(config: PipelineConfig, dataset: str | None = None) -> list[tuple[
         "evaluate": [{"metric": metric, "routers": config.routers, "seeds": config.seeds, "extractor": config.extractor}
                      for metric in config.eval_metrics],
     }
-    return [(name, stage(name).load(), {**p, "dataset": dataset}) for name in STAGES
+    return [(name, stage(name).load(), {"dataset": dataset, **p}) for name in STAGES
             if name in config.stages and name in params for p in params[name]]
 
 
@@ -79,7 +95,9 @@ def run_pipeline(data_dir: Path, config: PipelineConfig, dask_address: str | Non
         record({"stage": "catalog", "computed": added, "failed": 0, "seconds": round(time.perf_counter() - start, 2)})
     runs = flow_runs(config)
     if runs:
-        with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
+        from flows.run import run_environment
+
+        with run_environment(data_dir, dask_address, workers) as address:
             run_flows(runs, data_dir, address, record)
     if "report" in config.stages:
         start = time.perf_counter()

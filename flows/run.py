@@ -7,10 +7,11 @@ one line: Prefect's console would otherwise print the same error with its traceb
 from __future__ import annotations
 
 import logging
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
-from flows.environment import configure_environment, dask_task_runner, prefect_api
+from flows.environment import configure_environment, dask_task_runner, prefect_api_starting, shared_cluster
 
 
 class ExpectedFailureFilter(logging.Filter):
@@ -32,14 +33,21 @@ def quiet_expected_failures() -> None:
             handler.addFilter(ExpectedFailureFilter())
 
 
+@contextmanager
+def run_environment(data_dir: Path, dask_address: str | None = None, workers: int = 2) -> Iterator[str]:
+    """One Prefect API and one Dask cluster for a run (yields the scheduler address); the loopback API server starts
+    while the cluster does (each takes seconds, 15-28 s for the server on a loaded machine)."""
+    with prefect_api_starting(data_dir) as api_ready, shared_cluster(dask_address, workers) as address:
+        api_ready()
+        yield address
+
+
 def run_flows(data_dir: Path, stages: Sequence[tuple[Callable[..., Any], dict]], dask_address: str | None = None,
               workers: int = 2) -> list[Any]:
     """Run each (flow, parameters) in order on one Prefect API and one Dask cluster; return their results."""
-    from flows.pipeline import shared_cluster
-
     configure_environment(data_dir)
     quiet_expected_failures()
-    with prefect_api(data_dir), shared_cluster(dask_address, workers) as address:
+    with run_environment(data_dir, dask_address, workers) as address:
         return [flow_fn.with_options(task_runner=dask_task_runner(address=address))(data_dir=str(data_dir), **params)
                 for flow_fn, params in stages]
 
