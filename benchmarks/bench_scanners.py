@@ -8,6 +8,7 @@ Prints figures; asserts nothing.
 
     .venv/bin/python benchmarks/bench_scanners.py [--objects 005_tomato_soup_can,...] [--views 3] [--size 256]
     .venv/bin/python benchmarks/bench_scanners.py --quick    # one scan, one 128^2 view, scanner-tsdf@16 only
+    .venv/bin/python benchmarks/bench_scanners.py --photo    # photogrammetry's settings before / after
 """
 
 from __future__ import annotations
@@ -78,6 +79,34 @@ def summarize(rows: list[dict]) -> str:
             f"CD-L1@{FINE_POINTS // 1000}k {med('cd_fine'):.4f}")
 
 
+def compare_photo_settings() -> None:
+    """photogrammetry@24 before (version 1: 384² photos upsampled 2x for SIFT, COLMAP's peak threshold) and after
+    (768² read natively, peak 0.004) on a photo-labelled can, the same can untextured and a built-in object."""
+    import sys
+    from dataclasses import replace
+
+    from scout.reconstruct.photogrammetry import Photogrammetry, PhotogrammetryConfig
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from fixtures_photo import photo_labelled_can
+
+    can = photo_labelled_can()
+    fixtures = [("photo-labelled can", can), ("untextured can", trimesh.Trimesh(can.vertices, can.faces)),
+                *((o.name, o.mesh) for o in (builtin_object(i) for i in range(2)))]
+    after = PhotogrammetryConfig(photos=24)
+    before = replace(after, resolution=384, sift_first_octave=-1, sift_peak_threshold=0.02 / 3)
+    print("photogrammetry@24, in process (wall s under whatever load there is):")
+    for name, mesh in fixtures:
+        for label, config in (("before", before), ("after", after)):
+            start = time.perf_counter()
+            try:
+                recon = Photogrammetry(config).reconstruct_object(mesh)
+                outcome = f"ok, CD-L1 {chamfer_l1(recon, mesh)[0]:.4f}"
+            except Exception as exc:  # a failure is a result here: print its reason
+                outcome = f"failed: {str(exc)[:120]}"
+            print(f"  {name:20s} {label:6s} {time.perf_counter() - start:6.1f} s  {outcome}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", default=",".join(OBJECTS[:4]))
@@ -86,7 +115,11 @@ def main() -> None:
     parser.add_argument("--textured", type=int, default=TEXTURED, help="built-in textured objects added")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run (about a minute): the first object, one 128^2 view, scanner-tsdf@16 only")
+    parser.add_argument("--photo", action="store_true", help="only photogrammetry's settings before / after")
     args = parser.parse_args()
+    if args.photo:
+        compare_photo_settings()
+        return
     if args.quick:
         args.objects, args.views, args.size, args.textured = OBJECTS[0], 1, 128, 0
 

@@ -30,6 +30,9 @@ OFFLINE_ENV = {
 }
 
 
+API_START_TIMEOUT_S = 600
+
+
 def configure_environment(data_dir: Path) -> None:
     """Offline Prefect settings and a Prefect home inside the data directory (set before importing prefect)."""
     for key, value in OFFLINE_ENV.items():
@@ -66,7 +69,8 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
     server.port = server.find_available_port()
     url = server.api_url
     executor = ThreadPoolExecutor(1, thread_name_prefix="prefect-api")
-    starting = executor.submit(server.start, 120)
+    # Prefect counts only its polling sleeps against the timeout; a loaded 2-core machine needed more than 120
+    starting = executor.submit(server.start, API_START_TIMEOUT_S)
     executor.shutdown(wait=False)  # its one thread ends when the start does
 
     def ready() -> str:

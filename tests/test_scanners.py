@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from PIL import Image, ImageDraw
 
+from fixtures_photo import photo_labelled_can
 from scout.catalog.mesh_io import load_object_mesh, path_to_uri
 from scout.errors import InvalidInputError
 from scout.metrics.chamfer import symmetric_chamfer_l1
@@ -153,68 +153,31 @@ def test_scanner_tsdf_is_deterministic_and_rejects_odd_view_counts():
 # --- photogrammetry@N ----------------------------------------------------------------------------------
 
 
-def blob_texture(seed: int, size: int = 768, blobs: int = 2500) -> Image.Image:
-    """Random coloured discs and rectangles: texture that is unique everywhere, as SfM needs."""
-    rng = np.random.default_rng(seed)
-    image = Image.new("RGB", (size, size), (200, 180, 150))
-    draw = ImageDraw.Draw(image)
-    for _ in range(blobs):
-        r, (x, y) = rng.uniform(3, 24), rng.uniform(0, size, 2)
-        box = [x - r, y - r * rng.uniform(0.3, 1.0), x + r, y + r]
-        colour = tuple(int(c) for c in rng.integers(0, 256, 3))
-        (draw.ellipse if rng.random() < 0.5 else draw.rectangle)(box, fill=colour)
-    return image
-
-
-def textured_box(extents=(0.08, 0.05, 0.12), seed: int = 0, cells: int = 8) -> trimesh.Trimesh:
-    """A box resting on z = 0 whose six faces each map to their own cell of a 3x2 texture atlas."""
-    half = np.asarray(extents, float) / 2.0
-    grid = np.linspace(-1.0, 1.0, cells + 1)
-    gu, gv = np.meshgrid(grid, grid)
-    vertices, faces, uvs = [], [], []
-    for side, (axis, sign) in enumerate([(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)]):
-        a, b = [i for i in range(3) if i != axis]
-        points = np.zeros(gu.shape + (3,))
-        points[..., axis], points[..., a], points[..., b] = sign, gu, gv
-        points = points.reshape(-1, 3) * half + [0.0, 0.0, half[2]]
-        uvs.append(np.stack([(side % 3 + (gu.ravel() + 1) / 2) / 3, (side // 3 + (gv.ravel() + 1) / 2) / 2], 1))
-        index = np.arange((cells + 1) ** 2).reshape(cells + 1, cells + 1) + sum(len(v) for v in vertices)
-        quads = np.stack([index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]], -1).reshape(-1, 4)
-        tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-        # (a, b, axis) is right-handed when b follows a cyclically; flip the winding where it points inwards
-        if (sign > 0) != ((b - a) % 3 == 1):
-            tris = tris[:, ::-1]
-        vertices.append(points)
-        faces.append(tris)
-    mesh = trimesh.Trimesh(np.concatenate(vertices), np.concatenate(faces), process=False)
-    mesh.visual = trimesh.visual.TextureVisuals(uv=np.concatenate(uvs), image=blob_texture(seed))
-    return mesh
-
-
-def test_textured_box_fixture_faces_outwards():
-    mesh = textured_box()
-    assert mesh.is_winding_consistent and mesh.volume == pytest.approx(0.08 * 0.05 * 0.12)
+def test_photo_labelled_can_fixture_is_a_closed_outward_cylinder():
+    mesh = photo_labelled_can()
+    merged = trimesh.Trimesh(mesh.vertices, mesh.faces)  # the label's seam shares positions, not vertices
+    assert merged.is_watertight and merged.volume == pytest.approx(np.pi * 0.034 ** 2 * 0.10, rel=0.01)
 
 
 @pytest.mark.slow
-def test_photogrammetry_recovers_a_textured_object():
+def test_photogrammetry_reconstructs_a_photo_labelled_can():
     from scout.reconstruct.photogrammetry import Photogrammetry, PhotogrammetryConfig
 
-    gt = textured_box()
-    recon = Photogrammetry(PhotogrammetryConfig(photos=24, resolution=256)).reconstruct_object(gt, seed=0)
+    gt = photo_labelled_can()
+    recon = Photogrammetry(PhotogrammetryConfig(photos=24)).reconstruct_object(gt, seed=0)
     size = float(np.linalg.norm(gt.extents))
     assert chamfer_to(gt, recon) < 0.03 * size
-    np.testing.assert_allclose(recon.bounds, gt.bounds, atol=0.02)  # aligned to the world by the rig
+    np.testing.assert_allclose(recon.bounds, gt.bounds, atol=0.1 * size)  # aligned to the world by the rig
 
 
 @pytest.mark.slow
-def test_photogrammetry_fails_on_an_untextured_object():
+def test_photogrammetry_still_fails_on_the_untextured_can():
     from scout.reconstruct.photogrammetry import Photogrammetry, PhotogrammetryConfig
 
-    plain = textured_box()
-    plain = trimesh.Trimesh(plain.vertices, plain.faces, process=False)  # same shape, no texture
+    gt = photo_labelled_can()
+    plain = trimesh.Trimesh(gt.vertices, gt.faces, process=False)  # same shape, no texture
     with pytest.raises(ReconstructionError, match=r"registered \d+/24 photographs"):
-        Photogrammetry(PhotogrammetryConfig(photos=24, resolution=256)).reconstruct_object(plain, seed=0)
+        Photogrammetry(PhotogrammetryConfig(photos=24)).reconstruct_object(plain, seed=0)
 
 
 def test_photogrammetry_configurations_are_registered():

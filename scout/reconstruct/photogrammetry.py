@@ -45,7 +45,11 @@ class PhotogrammetryConfig:
     """One photogrammetry configuration: photo count, resolution and the SfM / meshing thresholds."""
 
     photos: int
-    resolution: int = 384  # square photographs, pixels
+    # 768² photographs read natively by SIFT (first octave 0) with a lower peak threshold: at 384² (upsampled 2x,
+    # COLMAP's default) a printed label spans ~200 px, its print blurs to a few hundred weak blobs per photo and
+    # SfM registered 22/24 photos of a photo-labelled can with 12% pose misfit (a failure); at 768² all 24 with
+    # 0.2-2% (benchmarks/bench_scanners.py --photo). Textureless scans still give SfM no model.
+    resolution: int = 768  # square photographs, pixels
     fov_y_deg: float = 40.0
     min_registered_share: float = 0.5  # fewer registered photos than this share is a failure
     max_pose_error: float = 0.05  # RMS camera-centre misfit after alignment, as a share of the rig radius
@@ -54,6 +58,8 @@ class PhotogrammetryConfig:
     min_track: int = 3  # points seen in fewer photos are dropped
     poisson_depth: int = 8
     trim_quantile: float = 0.05  # Poisson vertices with the lowest support densities are trimmed away
+    sift_first_octave: int = 0  # COLMAP's default -1 upsamples each photo 2x first (4x the SIFT work at 768²)
+    sift_peak_threshold: float = 0.004  # COLMAP's default 0.0067 drops the weaker blobs of soft print
 
 
 def photo_rings(photos: int) -> tuple[tuple[float, int], ...]:
@@ -87,13 +93,16 @@ def _quiet_colmap():
         pycolmap.logging.minloglevel = previous
 
 
-def run_sfm(image_dir: Path, work_dir: Path, K: np.ndarray, seed: int) -> pycolmap.Reconstruction | None:
+def run_sfm(image_dir: Path, work_dir: Path, K: np.ndarray, seed: int,
+            config: PhotogrammetryConfig) -> pycolmap.Reconstruction | None:
     """COLMAP incremental SfM over the PNGs in ``image_dir`` with fixed pinhole ``K``; the largest model or None."""
     database = work_dir / "database.db"
     reader = pycolmap.ImageReaderOptions(camera_model="PINHOLE",
                                          camera_params=f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}")
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = 1  # threads insert images in finishing order, so image ids (and SfM) would vary
+    extraction.sift.first_octave = config.sift_first_octave
+    extraction.sift.peak_threshold = config.sift_peak_threshold
     pycolmap.extract_features(database, image_dir, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                               extraction_options=extraction, device=pycolmap.Device.cpu)
     verification = pycolmap.TwoViewGeometryOptions()
@@ -171,7 +180,7 @@ class Photogrammetry(ViewInvariantModel):
         photo_rings(config.photos)  # fail early on a count without a ring layout
         self.spec = ModelSpec(
             name=f"photogrammetry@{config.photos}",
-            version="1",
+            version="2",
             kind=ModelKind.VIEW_INVARIANT,
             inputs=("mesh",),
             declared_costs={"capture_s": CAPTURE_S_PER_PHOTO * config.photos, "gpu_memory_gb": 0.0},
@@ -190,7 +199,7 @@ class Photogrammetry(ViewInvariantModel):
             image_dir.mkdir()
             for file_name, _, rgb in photos:
                 Image.fromarray(rgb).save(image_dir / file_name)
-            model = run_sfm(image_dir, work, photos[0][1].K, seed)
+            model = run_sfm(image_dir, work, photos[0][1].K, seed, config)
             registered = 0 if model is None else model.num_reg_images()
             if registered < max(3, config.min_registered_share * config.photos):
                 raise ReconstructionError(f"{name}: SfM registered {registered}/{config.photos} photographs "
