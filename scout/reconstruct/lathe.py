@@ -169,7 +169,7 @@ def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[i
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
         name="lathe", version="5", kind=ModelKind.VIEWPOINT_DEPENDENT,
-        inputs=("rgb", "mask", "K", "cam_to_world"),
+        inputs=("mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
         description="surface of revolution about a vertical axis fitted to the silhouette",

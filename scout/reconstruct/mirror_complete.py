@@ -64,7 +64,7 @@ def _plane_scores(view: ViewInput, sample: np.ndarray, angles: np.ndarray, offse
 class MirrorCompleteModel(ViewpointModel):
     spec = ModelSpec(
         name="mirror-complete", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
-        inputs=("rgb", "depth", "mask", "K", "cam_to_world"),
+        inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 1.5, "gpu_memory_gb": 0.0},
         timeout_s=120.0,
         description="mirror-symmetry completion of the partial cloud + screened Poisson (Bohg et al. 2011)",

@@ -99,7 +99,7 @@ class _Objective:
 class SuperquadricModel(ViewpointModel):
     spec = ModelSpec(
         name="superquadric", version="2", kind=ModelKind.VIEWPOINT_DEPENDENT,
-        inputs=("rgb", "depth", "mask", "K", "cam_to_world"),
+        inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 0.1, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
         description="upright superquadric fitted to the partial depth cloud (Solina & Bajcsy 1990)",

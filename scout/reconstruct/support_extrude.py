@@ -44,7 +44,7 @@ def close_height_map(heights: np.ndarray) -> np.ndarray:
 class SupportExtrudeModel(ViewpointModel):
     spec = ModelSpec(
         name="support-extrude", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
-        inputs=("rgb", "depth", "mask", "K", "cam_to_world"),
+        inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 0.1, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
         description="visible depth surface extruded down to the support plane and closed",
