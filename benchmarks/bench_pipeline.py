@@ -6,6 +6,7 @@ A cell is a row a stage computes: a view, a reconstruction, a (reconstruction, m
 vector. Start-up of the Prefect API and of the cluster is timed apart from the stages.
 
     PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_pipeline.py [--objects 6] [--quick]
+    PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_pipeline.py --score-clusters   # score: local vs loopback
 """
 
 from __future__ import annotations
@@ -91,5 +92,42 @@ def main(argv: list[str]) -> None:
           f"x{statistics.median(results[1]['stages'][s]['computed'] / results[1]['stages'][s]['seconds'] / (results[0]['stages'][s]['computed'] / results[0]['stages'][s]['seconds']) for s in STAGES):.2f}")
 
 
+def score_clusters(objects: int, rounds: int) -> None:
+    """The score stage alone on one reconstructed warehouse, alternating a LocalCluster and the loopback cluster
+    (two workers each, both started before their run and kept warm across rounds): stage seconds per round."""
+    import shutil
+
+    models = [s.name for s in list_models() if not s.name.startswith("photogrammetry")]
+    base = PipelineConfig(datasets=[{"source": "ycb-pip", "limit": objects}], protocols=[PROTOCOL],
+                          lightings=["flash"], size=128, models=models, stages=("catalog", "generate", "reconstruct"))
+    score_only = PipelineConfig(datasets=base.datasets, models=models, stages=("score",))
+    seconds: dict[str, list[float]] = {"local": [], "loopback": []}
+    with tempfile.TemporaryDirectory(prefix="scout-bench-score-") as tmp:
+        root = Path(tmp)
+        (root / "logs").mkdir()
+        with prefect_api(root / "api"):
+            run_pipeline(root / "base", base, workers=2)
+            from distributed import LocalCluster
+
+            from flows.environment import local_cluster_kwargs
+
+            with LocalCluster(**local_cluster_kwargs(2)) as local, dask_processes(root / "logs", 2) as loopback:
+                for index in range(rounds):
+                    for label, address in (("local", local.scheduler_address), ("loopback", loopback.address)):
+                        data = root / f"{label}-{index}"
+                        data.mkdir()
+                        shutil.copy(root / "base" / "warehouse.duckdb", data)  # meshes stay in base's artifacts
+                        summary = run_pipeline(data, score_only, dask_address=address, workers=2)[0]
+                        seconds[label].append(summary["seconds"])
+                        print(f"  round {index} {label:8s} score {summary['seconds']:6.1f} s "
+                              f"({summary['computed']} scores)", flush=True)
+    local, loop = statistics.median(seconds["local"]), statistics.median(seconds["loopback"])
+    print(f"score stage, median over {rounds} alternating rounds: LocalCluster {local:.1f} s, loopback cluster "
+          f"{loop:.1f} s (x{loop / local:.2f}); load average {os.getloadavg()[0]:.1f} at the end")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    if "--score-clusters" in sys.argv:
+        score_clusters(objects=2, rounds=3)
+    else:
+        main(sys.argv[1:])

@@ -3,7 +3,8 @@ per-stage timings, and the full build's estimate from the measured rates (benchm
 
 Each stage's time in the pilot, minus a start-up it pays once (its flow with nothing to do, measured by a second
 run of the same pipeline), is divided by its cells (views, reconstructions by kind, distinct meshes scored) and
-multiplied by the full composition's cells. Evaluate grows faster than its rows (routers fit on all training
+multiplied by the full composition's cells, twice: from its wall seconds (as loaded as the machine was) and from
+the CPU seconds of the whole process tree during the stage, spread over the two workers (an idle machine). Evaluate grows faster than its rows (routers fit on all training
 rows), so it is measured apart: one seed of every router on a synthetic score matrix of the full benchmark's
 shape (scout.routing.evaluation.synthetic), one seed per process as tasks/evaluate.py runs them.
 Not a make-bench benchmark (it takes tens of minutes):
@@ -51,32 +52,54 @@ def model_seconds(wh) -> list[tuple]:
                       FROM reconstructions GROUP BY model ORDER BY model""")
 
 
+def tree_cpu_seconds() -> float:
+    """CPU seconds of this process and all its descendants so far (reaped children included): the Dask workers,
+    their model children, the Prefect API server."""
+    import psutil
+
+    total = 0.0
+    me = psutil.Process()
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            times = proc.cpu_times()
+        except psutil.Error:  # ended between the listing and the reading
+            continue
+        total += times.user + times.system + times.children_user + times.children_system
+    return total
+
+
 def run_pilot(data_dir: Path, n_builtin: int, n_ycb: int, seeds: int) -> tuple[dict, dict]:
-    """(stage seconds of the first run, of the second run with nothing missing)."""
+    """({stage: (wall s, CPU s)} of the first run, of the second run with nothing missing); CPU s of a stage is the
+    process tree's CPU since the previous stage ended (the first stage's includes the API and cluster start)."""
     from flows.pipeline import run_pipeline
     from flows.presets import benchmark_config
 
     config = benchmark_config(seeds=list(range(50, 50 + seeds)), builtin_objects=n_builtin, ycb_limit=n_ycb)
     timings = []
     for _ in range(2):
-        seconds: dict[str, float] = {}
+        seconds: dict[str, tuple[float, float]] = {}
+        last = [tree_cpu_seconds()]
 
         def record(summary: dict) -> None:
-            seconds[summary["stage"]] = seconds.get(summary["stage"], 0.0) + summary["seconds"]
-            print(f"  {summary['stage']:12s} {summary.get('computed', 0):7d} computed {summary['seconds']:8.1f} s"
+            cpu = tree_cpu_seconds()
+            wall0, cpu0 = seconds.get(summary["stage"], (0.0, 0.0))
+            seconds[summary["stage"]] = (wall0 + summary["seconds"], cpu0 + cpu - last[0])
+            last[0] = cpu
+            print(f"  {summary['stage']:12s} {summary.get('computed', 0):7d} computed {summary['seconds']:8.1f} s "
+                  f"{seconds[summary['stage']][1]:8.1f} CPU s"
                   + (f"  ({summary['distinct_meshes']} distinct meshes of {summary['reconstructions']})"
                      if "distinct_meshes" in summary else ""), flush=True)
 
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), tree_cpu_seconds()
         run_pipeline(data_dir, config, workers=WORKERS, progress=record)
-        seconds["total"] = time.perf_counter() - start
+        seconds["total"] = (time.perf_counter() - start, tree_cpu_seconds() - cpu_start)
         timings.append(seconds)
-        print(f"  run total {seconds['total']:.1f} s", flush=True)
+        print(f"  run total {seconds['total'][0]:.1f} s, {seconds['total'][1]:.1f} CPU s", flush=True)
     return timings[0], timings[1]
 
 
 def evaluate_seed_seconds(n_objects: int, views: int, d: int, n_dependent: int, n_invariant: int) -> float:
-    """Wall seconds of one seed of every router (one process, one thread) on a synthetic matrix of this shape."""
+    """CPU seconds of one seed of every router (one process, one thread) on a synthetic matrix of this shape."""
     from scout.routing.evaluation.protocol import evaluate_seed
     from scout.routing.evaluation.synthetic import synthetic_scores
     from scout.routing.registry import make_router
@@ -84,15 +107,16 @@ def evaluate_seed_seconds(n_objects: int, views: int, d: int, n_dependent: int, 
 
     data = synthetic_scores(n_objects=n_objects, views=views, n_categories=20, d=d, n_dependent=n_dependent,
                             n_invariant=n_invariant, seed=0)
-    start = time.perf_counter()
+    start = time.process_time()
     for name in ALL_ROUTERS:
         evaluate_seed(data.X, data.S, data.objects, data.categories, data.kinds, False,
                       lambda nm: make_router(nm, metric="dcd", profile="gso"), name, 50, scanner=None)
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def estimate(first: dict, again: dict, pilot: dict, full: dict, seed_s: float, pilot_seeds: int) -> list[tuple]:
-    """(stage, pilot s, start-up s, cells pilot, cells full, estimate s) per stage."""
+    """(stage, pilot wall s, pilot CPU s, start-up s, cell, cells pilot, cells full, estimate from the wall s, estimate
+    from the CPU s on WORKERS idle cores) per stage; a stage's start-up is its wall time with nothing to do."""
     rows = []
     scale = {"generate": ("views", pilot["views"], full["views"]),
              "reconstruct": ("reconstructions", pilot["dependent"] + pilot["invariant"], full["reconstructions"]),
@@ -101,15 +125,16 @@ def estimate(first: dict, again: dict, pilot: dict, full: dict, seed_s: float, p
              "train": ("viewpoints", pilot["viewpoints"], full["viewpoints"]),
              "report": ("objects", pilot["objects"], full["objects"])}
     for stage_name, (cell, n_pilot, n_full) in scale.items():
-        work = max(first.get(stage_name, 0.0) - again.get(stage_name, 0.0), 0.0)
-        if stage_name == "reconstruct":  # two kinds of cell with very different costs: scale each by its share
-            est = again.get(stage_name, 0.0) + work * full["reconstruct_factor"]
-        else:
-            est = again.get(stage_name, 0.0) + work * n_full / max(n_pilot, 1)
-        rows.append((stage_name, first.get(stage_name, 0.0), again.get(stage_name, 0.0), cell, n_pilot, n_full, est))
-    evaluate_full = again.get("evaluate", 0.0) + seed_s * SEEDS_FULL * EVAL_METRICS / WORKERS
-    rows.append(("evaluate", first.get("evaluate", 0.0), again.get("evaluate", 0.0), "seed x metric",
-                 pilot_seeds * EVAL_METRICS, SEEDS_FULL * EVAL_METRICS, evaluate_full))
+        (wall, cpu), (wall_again, cpu_again) = first.get(stage_name, (0.0, 0.0)), again.get(stage_name, (0.0, 0.0))
+        # two kinds of reconstruction cell with very different costs: each scales by its share
+        factor = full["reconstruct_factor"] if stage_name == "reconstruct" else n_full / max(n_pilot, 1)
+        by_wall = wall_again + max(wall - wall_again, 0.0) * factor
+        by_cpu = wall_again + max(cpu - cpu_again, 0.0) * factor / WORKERS
+        rows.append((stage_name, wall, cpu, wall_again, cell, n_pilot, n_full, by_wall, by_cpu))
+    (wall, cpu), (wall_again, _) = first.get("evaluate", (0.0, 0.0)), again.get("evaluate", (0.0, 0.0))
+    evaluate_full = wall_again + seed_s * SEEDS_FULL * EVAL_METRICS / WORKERS
+    rows.append(("evaluate", wall, cpu, wall_again, "seed x metric", pilot_seeds * EVAL_METRICS,
+                 SEEDS_FULL * EVAL_METRICS, evaluate_full, evaluate_full))
     return rows
 
 
@@ -149,14 +174,17 @@ def main() -> None:
     print(f"\nper model in the pilot (count, sum of wall s, failures): "
           + "; ".join(f"{m} {n} {s or 0:.0f} s {f} failed" for m, n, s, f in per_model))
     print(f"pilot cells {pilot}; full {dict((k, v) for k, v in full.items() if k != 'reconstruct_factor')}")
-    print(f"one seed of every router at the full shape: {seed_s:.1f} s (one process)")
-    print(f"\n{'stage':12s} {'pilot s':>8s} {'start-up':>8s}  {'cell':16s} {'pilot':>7s} {'full':>7s} {'estimate':>9s}")
-    total = 0.0
-    for stage_name, p, a, cell, n_pilot, n_full, est in rows:
-        total += est
-        print(f"{stage_name:12s} {p:8.1f} {a:8.1f}  {cell:16s} {n_pilot:7d} {n_full:7d} {est / 60:8.1f}m")
-    print(f"{'total':12s} {first['total']:8.1f} {again['total']:8.1f}  {'':16s} {'':7s} {'':7s} {total / 60:8.1f}m "
-          f"(plus the catalog)")
+    print(f"one seed of every router at the full shape: {seed_s:.1f} CPU s (one process, one thread)")
+    print(f"\n{'stage':12s} {'pilot s':>8s} {'CPU s':>8s} {'start-up':>8s}  {'cell':16s} {'pilot':>7s} {'full':>7s} "
+          f"{'by wall':>8s} {'by CPU':>8s}")
+    total_wall = total_cpu = 0.0
+    for stage_name, wall, cpu, start_up, cell, n_pilot, n_full, by_wall, by_cpu in rows:
+        total_wall, total_cpu = total_wall + by_wall, total_cpu + by_cpu
+        print(f"{stage_name:12s} {wall:8.1f} {cpu:8.1f} {start_up:8.1f}  {cell:16s} {n_pilot:7d} {n_full:7d} "
+              f"{by_wall / 60:7.1f}m {by_cpu / 60:7.1f}m")
+    print(f"{'total':12s} {first['total'][0]:8.1f} {first['total'][1]:8.1f} {again['total'][0]:8.1f}  {'':16s} "
+          f"{'':7s} {'':7s} {total_wall / 60:7.1f}m {total_cpu / 60:7.1f}m (plus the catalog)")
+    total = total_cpu
     if args.json:
         args.json.write_text(json.dumps({"first": first, "again": again, "pilot": pilot, "full": full,
                                          "per_model": per_model, "seed_s": seed_s, "rows": rows,

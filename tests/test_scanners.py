@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from PIL import Image
 
 from fixtures_photo import photo_labelled_can
 from scout.catalog.mesh_io import load_object_mesh, path_to_uri
@@ -171,13 +172,29 @@ def test_photogrammetry_reconstructs_a_photo_labelled_can():
 
 
 @pytest.mark.slow
-def test_photogrammetry_still_fails_on_the_untextured_can():
+def test_photogrammetry_still_fails_on_a_plainly_textured_can():
     from scout.reconstruct.photogrammetry import Photogrammetry, PhotogrammetryConfig
 
     gt = photo_labelled_can()
-    plain = trimesh.Trimesh(gt.vertices, gt.faces, process=False)  # same shape, no texture
-    with pytest.raises(ReconstructionError, match=r"registered \d+/24 photographs"):
+    plain = gt.copy()
+    plain.visual = trimesh.visual.TextureVisuals(uv=gt.visual.uv, image=Image.new("RGB", (64, 64), (180, 160, 140)))
+    with pytest.raises(ReconstructionError, match=r"registered \d+/24 photographs"):  # SfM runs and finds nothing
         Photogrammetry(PhotogrammetryConfig(photos=24)).reconstruct_object(plain, seed=0)
+
+
+def test_photogrammetry_fails_at_once_without_texture_or_colours():
+    from scout.reconstruct.photogrammetry import Photogrammetry, PhotogrammetryConfig, has_surface_detail
+
+    gt = photo_labelled_can()
+    bare = trimesh.Trimesh(gt.vertices, gt.faces, process=False)
+    one_colour = bare.copy()
+    one_colour.visual.face_colors = [90, 90, 200, 255]
+    two_colours = one_colour.copy()
+    two_colours.visual.face_colors[::2] = [200, 90, 90, 255]
+    assert has_surface_detail(gt) and has_surface_detail(two_colours)
+    assert not has_surface_detail(bare) and not has_surface_detail(one_colour)
+    with pytest.raises(ReconstructionError, match="no texture or colours"):
+        Photogrammetry(PhotogrammetryConfig(photos=24)).reconstruct_object(bare, seed=0)
 
 
 def test_photogrammetry_configurations_are_registered():

@@ -7,8 +7,9 @@ with the known pinhole intrinsics held fixed; its arbitrary frame is mapped to t
 similarity (Procrustes with scale) that takes the SfM camera centres onto the rig's true camera centres, which a
 turntable rig knows. Every step is seeded and single-threaded where threads change results, so the
 same object and seed give the same mesh. Textureless objects
-give SIFT nothing to match: SfM then registers too few images, or poses that disagree with the rig,
-and the model raises ReconstructionError, a recorded failure.
+give SIFT nothing to match: an object without texture or colours fails at once, and one whose texture is
+too plain makes SfM register too few images, or poses that disagree with the rig; either way the model
+raises ReconstructionError, a recorded failure.
 """
 
 from __future__ import annotations
@@ -172,6 +173,19 @@ def poisson_mesh(points: np.ndarray, viewers: np.ndarray, config: Photogrammetry
     return trimesh.Trimesh(np.array(mesh.vertices, dtype=np.float64), np.array(mesh.triangles, dtype=np.int64))
 
 
+def has_surface_detail(mesh: trimesh.Trimesh) -> bool:
+    """Whether the surface carries a texture image or varying colours: the only detail SIFT can match on its
+    photographs (an untextured mesh renders in one flat albedo, leaving shading alone)."""
+    visual = mesh.visual
+    if not visual.defined:
+        return False
+    if visual.kind == "texture":
+        material = visual.material
+        return getattr(material, "image", None) is not None or getattr(material, "baseColorTexture", None) is not None
+    colors = np.asarray(visual.vertex_colors if visual.kind == "vertex" else visual.face_colors)[:, :3]
+    return bool(np.ptp(colors, axis=0).max() > 0)
+
+
 class Photogrammetry(ViewInvariantModel):
     """Photogrammetry with N photographs: SfM sparse points, rig-aligned, Poisson-meshed."""
 
@@ -191,6 +205,9 @@ class Photogrammetry(ViewInvariantModel):
 
     def reconstruct_object(self, mesh: trimesh.Trimesh, seed: int = 0) -> trimesh.Trimesh:
         name, config = self.spec.name, self.config
+        if not has_surface_detail(mesh):  # SfM built no model on such scans (the ycb-pip STLs): fail before its cost
+            raise ReconstructionError(f"{name}: the object has no texture or colours, so its photographs would show "
+                                      "flat shading only and give SIFT nothing distinctive to match")
         photos = take_photographs(mesh, config)
         cameras = {file_name: camera for file_name, camera, _ in photos}
         with tempfile.TemporaryDirectory(prefix="scout-photogrammetry-") as tmp, _quiet_colmap():
