@@ -131,4 +131,24 @@ def shared_cluster(address: str | None, workers: int) -> Iterator[str]:
         return
     from distributed import LocalCluster
     with LocalCluster(**local_cluster_kwargs(workers)) as cluster:
-        yield cluster.scheduler_address
+        try:
+            yield cluster.scheduler_address
+        finally:
+            close_workers(cluster)
+
+
+WORKER_CLOSE_TIMEOUT_S = 60
+
+
+def close_workers(cluster) -> None:
+    """Close the cluster's worker processes with a timeout that suits a loaded machine. Dask's own close gives each
+    5 s (4 to exit, then a kill and 5 more to reap it): at load ~30 that raised TimeoutError after every task of a
+    run had finished and been stored, failing the command."""
+    import logging
+
+    for nanny in list(cluster.workers.values()):
+        try:
+            cluster.sync(nanny.close, timeout=WORKER_CLOSE_TIMEOUT_S)
+        except TimeoutError:  # it was killed; the run's rows are stored: say so and go on
+            logging.getLogger("scout").warning("a Dask worker process did not exit %d s after it was asked to",
+                                               WORKER_CLOSE_TIMEOUT_S)
