@@ -11,9 +11,10 @@ from __future__ import annotations
 import functools
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 from scout.atomic import check_writable, ensure_dir
 from scout.errors import ScoutError
@@ -48,7 +49,8 @@ def configure_environment(data_dir: Path) -> None:
         dask.config.refresh()
 
 
-SERVER_START_TIMEOUT_S = 120
+# Prefect counts only its polling sleeps against the timeout; a loaded 2-core machine needed more than 120
+SERVER_START_TIMEOUT_S = 600
 
 
 class PrefectServerError(ScoutError):
@@ -76,28 +78,52 @@ def writer_session(data_dir: Path) -> Iterator[None]:
 @contextmanager
 def prefect_api(data_dir: Path) -> Iterator[str]:
     """Yield the API URL this run uses, starting (and afterwards stopping) a loopback server if needed."""
+    with prefect_api_starting(data_dir) as ready:
+        yield ready()
+
+
+@contextmanager
+def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
+    """As prefect_api, but yields at once a function that waits for the server and returns its URL. The URL is set
+    before the server is up, so processes started meanwhile (the Dask workers) inherit it while it starts."""
     configure_environment(data_dir)
     if os.environ.get("PREFECT_API_URL"):
-        yield os.environ["PREFECT_API_URL"]
+        url = os.environ["PREFECT_API_URL"]
+        yield lambda: url
         return
     ensure_dir(Path(os.environ["PREFECT_HOME"]))
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
     server = loopback_server()
+    server.port = server.find_available_port()
+    url = server.api_url
+    executor = ThreadPoolExecutor(1, thread_name_prefix="prefect-api")
+    starting = executor.submit(server.start, SERVER_START_TIMEOUT_S)
+    executor.shutdown(wait=False)  # its one thread ends when the start does
+
+    def ready() -> str:
+        try:
+            starting.result()
+        except RuntimeError as exc:  # Prefect's own timeout, with the server's output
+            raise PrefectServerError(
+                f"the Prefect API server scout starts on 127.0.0.1 did not answer within {SERVER_START_TIMEOUT_S} s "
+                f"({str(exc)[:160]}); the machine may be overloaded: run again, or start one yourself "
+                "(`prefect server start --host 127.0.0.1`) and export PREFECT_API_URL") from None
+        if server.api_url != url:  # another process took the port between the check and the bind
+            raise PrefectServerError(f"the Prefect API server moved from {url} to {server.api_url} while Dask "
+                                     "workers started with the first; run the command again")
+        return url
+
+    os.environ["PREFECT_API_URL"] = url  # inherited by Dask worker processes started below
     try:
-        server.start(timeout=SERVER_START_TIMEOUT_S)
-    except RuntimeError as exc:  # Prefect's own timeout, with the server's output
-        raise PrefectServerError(
-            f"the Prefect API server scout starts on 127.0.0.1 did not answer within {SERVER_START_TIMEOUT_S} s "
-            f"({str(exc)[:160]}); the machine may be overloaded: run again, or start one yourself "
-            "(`prefect server start --host 127.0.0.1`) and export PREFECT_API_URL") from None
-    os.environ["PREFECT_API_URL"] = server.api_url  # inherited by Dask worker processes started below
-    try:
-        with temporary_settings(updates={PREFECT_API_URL: server.api_url}):
-            yield server.api_url
+        with temporary_settings(updates={PREFECT_API_URL: url}):
+            yield ready
     finally:
         os.environ.pop("PREFECT_API_URL", None)
-        flush_api_logs()
+        if starting.done() and starting.exception() is None:
+            flush_api_logs()
+        else:
+            starting.exception()  # wait for a start still under way, so stop() finds its process
         server.stop()
 
 
@@ -192,4 +218,24 @@ def shared_cluster(address: str | None, workers: int) -> Iterator[str]:
         return
     from distributed import LocalCluster
     with LocalCluster(**local_cluster_kwargs(workers)) as cluster:
-        yield cluster.scheduler_address
+        try:
+            yield cluster.scheduler_address
+        finally:
+            close_workers(cluster)
+
+
+WORKER_CLOSE_TIMEOUT_S = 60
+
+
+def close_workers(cluster) -> None:
+    """Close the cluster's worker processes with a timeout that suits a loaded machine. Dask's own close gives each
+    5 s (4 to exit, then a kill and 5 more to reap it): at load ~30 that raised TimeoutError after every task of a
+    run had finished and been stored, failing the command."""
+    import logging
+
+    for nanny in list(cluster.workers.values()):
+        try:
+            cluster.sync(nanny.close, timeout=WORKER_CLOSE_TIMEOUT_S)
+        except TimeoutError:  # it was killed; the run's rows are stored: say so and go on
+            logging.getLogger("scout").warning("a Dask worker process did not exit %d s after it was asked to",
+                                               WORKER_CLOSE_TIMEOUT_S)
