@@ -56,7 +56,7 @@ def replace_objects(wh: Warehouse, changed: Sequence[tuple[dict, bool]]) -> dict
         return {}
     dropped: dict[str, dict[str, int]] = {}
     with wh.connect(read_only=False) as con:
-        data = prepare(con, "objects", [row for row, _ in changed])
+        data = prepare("objects", [row for row, _ in changed])
         con.execute("BEGIN TRANSACTION")
         try:
             for row, geometry in changed:
