@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
@@ -49,7 +49,7 @@ def configure_environment(data_dir: Path) -> None:
         dask.config.refresh()
 
 
-# Prefect counts only its polling sleeps against the timeout; a loaded 2-core machine needed more than 120
+# a loaded 2-core machine needed more than Prefect's default 120 s
 SERVER_START_TIMEOUT_S = 600
 
 
@@ -94,24 +94,11 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
     ensure_dir(Path(os.environ["PREFECT_HOME"]))
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
-    server = loopback_server()
-    server.port = server.find_available_port()
+    server = launch_loopback_server()  # its process boots while the caller starts the Dask cluster
     url = server.api_url
-    executor = ThreadPoolExecutor(1, thread_name_prefix="prefect-api")
-    starting = executor.submit(server.start, SERVER_START_TIMEOUT_S)
-    executor.shutdown(wait=False)  # its one thread ends when the start does
 
     def ready() -> str:
-        try:
-            starting.result()
-        except RuntimeError as exc:  # Prefect's own timeout, with the server's output
-            raise PrefectServerError(
-                f"the Prefect API server scout starts on 127.0.0.1 did not answer within {SERVER_START_TIMEOUT_S} s "
-                f"({str(exc)[:160]}); the machine may be overloaded: run again, or start one yourself "
-                "(`prefect server start --host 127.0.0.1`) and export PREFECT_API_URL") from None
-        if server.api_url != url:  # another process took the port between the check and the bind
-            raise PrefectServerError(f"the Prefect API server moved from {url} to {server.api_url} while Dask "
-                                     "workers started with the first; run the command again")
+        wait_until_up(server, SERVER_START_TIMEOUT_S)
         return url
 
     os.environ["PREFECT_API_URL"] = url  # inherited by Dask worker processes started below
@@ -120,11 +107,47 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
             yield ready
     finally:
         os.environ.pop("PREFECT_API_URL", None)
-        if starting.done() and starting.exception() is None:
+        if server.up:
             flush_api_logs()
-        else:
-            starting.exception()  # wait for a start still under way, so stop() finds its process
         server.stop()
+
+
+def launch_loopback_server():
+    """Start the loopback server's process from this thread (its parent-death signal follows the thread that
+    started it, so not from a helper thread) without waiting for it to answer."""
+    import atexit
+
+    server = loopback_server()
+    server.port = server.find_available_port()
+    server.running = True
+    server.up = False
+    server.server_process = server._run_uvicorn_command()  # what SubprocessASGIServer.start does before it polls
+    atexit.register(server.stop)
+    return server
+
+
+def wait_until_up(server, timeout_s: float) -> None:
+    """Poll the server's health route until it answers (as SubprocessASGIServer.start does), or stop clearly."""
+    import httpx
+
+    deadline = time.monotonic() + timeout_s
+    with httpx.Client() as client:
+        while time.monotonic() < deadline:
+            if (code := server.server_process.poll()) is not None:
+                raise PrefectServerError(
+                    f"the Prefect API server scout starts on {server.api_url} exited with code {code} before it "
+                    "answered (code 3: its port was taken meanwhile); run the command again")
+            try:
+                if client.get(f"{server.api_url}/health").status_code == 200:
+                    server.up = True
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+    raise PrefectServerError(
+        f"the Prefect API server scout starts on 127.0.0.1 did not answer within {timeout_s:.0f} s; the machine may "
+        "be overloaded: run again, or start one yourself (`prefect server start --host 127.0.0.1`) and export "
+        "PREFECT_API_URL")
 
 
 # Run first in a child, then exec'd into its real command: Linux sends the child SIGTERM when the thread that started
