@@ -68,12 +68,29 @@ class MetaDocument(BaseModel):
     notes: dict[str, Any] = {}
 
 
+RouterName = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9:._-]{0,127}$")]
+
+
+class SettingsRecord(BaseModel):
+    """router.json's ``router.settings``: the values a router was trained with and where they came from."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    router: RouterName
+    version: Annotated[str, Field(min_length=1, max_length=64)]
+    values: dict[str, Any]
+    metric: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")] | None = None
+    profile: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")] | None = None
+    overrides: dict[str, Any] = {}
+
+
 class RouterEntry(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    name: Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9:._-]{0,127}$")]
+    name: RouterName
     version: Annotated[str, Field(min_length=1, max_length=64)]
     params: dict[str, Any]
+    settings: SettingsRecord | None = None  # absent in artifacts written before router settings existed
 
 
 class ArtifactDocument(BaseModel):
