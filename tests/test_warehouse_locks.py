@@ -120,7 +120,7 @@ def test_a_generate_run_with_a_reader_holding_the_file_keeps_every_rendered_view
 def test_a_second_run_on_the_same_data_dir_stops_naming_the_first_or_waits_for_it(data_dir, prefect_server,
                                                                                 monkeypatch):
     add_dataset(Warehouse(data_dir), "builtin", objects=2)
-    first = subprocess.Popen([sys.executable, "-m", "flows.cli", "--data-dir", str(data_dir), "generate",
+    first = subprocess.Popen([sys.executable, "-m", "cli", "--data-dir", str(data_dir), "generate",
                               "--protocol", GENERATE["protocols"][0], "--lighting", "flash", "--size", "40",
                               "--workers", "1"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              env={**os.environ, "PYTHONPATH": str(REPO)})

@@ -122,7 +122,7 @@ def test_reads_that_scout_needs_still_work(wh):
 def test_read_only_commands_on_a_missing_data_dir_create_nothing(tmp_path):
     missing = tmp_path / "nope"
     for command in (["sql", "SELECT 1"], ["status"]):
-        proc = subprocess.run([sys.executable, "-m", "flows.cli", "--data-dir", str(missing), *command],
+        proc = subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(missing), *command],
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2 and "no warehouse at" in proc.stderr, proc.stderr
         assert not missing.exists()
