@@ -30,7 +30,8 @@ COMMANDS = {
             np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], "<f4").tofile(out)
             faces.tofile(out)
         """)),
-    "double-floods-stdout": (3, "import sys\nwhile True: sys.stdout.write('x' * 65536)"),
+    # 8 s: on a loaded machine the interpreter alone took more than 3 s to start writing
+    "double-floods-stdout": (8, "import sys\nwhile True: sys.stdout.write('x' * 65536)"),
     "double-allocates": (60, "chunks = []\nwhile True: chunks.append(bytearray(32 * 2**20))"),
 }
 REASONS = {
@@ -39,7 +40,7 @@ REASONS = {
     "double-writes-nothing": ("failed", "exited cleanly but wrote no mesh"),
     "double-writes-garbage": ("failed", "wrote an unusable mesh"),
     "double-writes-1e7-faces": ("failed", "10,000,000 faces (> 5,000,000)"),
-    "double-floods-stdout": ("timeout", "timed out after 3 s and was killed; output tail: xxxx"),
+    "double-floods-stdout": ("timeout", "timed out after 8 s and was killed; output tail: xxxx"),
     "double-allocates": ("failed", "over the memory limit of"),
 }
 MEMORY_LIMIT_MB = 1500

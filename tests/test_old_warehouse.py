@@ -8,6 +8,7 @@ import gzip
 import shutil
 from pathlib import Path
 
+import duckdb
 import pytest
 
 from flows.evaluate import evaluate_flow
@@ -38,11 +39,16 @@ def old(tmp_path) -> Path:
 
 
 def test_old_warehouse_opens_at_the_current_schema_and_its_rows_fit_the_models(old):
+    con = duckdb.connect(str(old / "warehouse.duckdb"), read_only=True)
+    try:  # the tables it was built with (tables of later migrations start empty)
+        built = {name for (name,) in con.execute("SELECT table_name FROM duckdb_tables()").fetchall()}
+    finally:
+        con.close()
     wh = Warehouse(old)
-    assert wh.schema_version() == max(n for n, _, _ in migrations()) == 6  # nothing to migrate
+    assert wh.schema_version() == max(n for n, _, _ in migrations())  # built at version 6, migrated forward
     for table in ROW_MODELS:
         rows = wh.query(f"SELECT * FROM {table}").to_pylist()
-        assert rows, f"the fixture holds no {table} rows"
+        assert rows or table not in built, f"the fixture holds no {table} rows"
         assert len(validate_rows(table, rows)) == len(rows)
 
 

@@ -58,14 +58,23 @@ def _read(path: Path) -> tuple[str, dict]:
 
 def test_the_duckdb_cli_reads_every_view_of_a_rewritten_built_warehouse(old):
     path = old / "warehouse.duckdb"
-    version, before = _read(path)
+    migrated = old / "migrated-in-place.duckdb"  # the rows a rewrite must keep: the fixture's, migrated as it stands
+    shutil.copyfile(path, migrated)
+    con = duckdb.connect(str(migrated))
+    try:
+        apply_migrations(con, migrations())
+    finally:
+        con.close()
+    version, before = _read(migrated)
     assert version.startswith("v2.")  # the fixture is in duckdb 2.0's format, which the 1.x CLI refuses
     refused = subprocess.run([str(duckdb_cli()), "-readonly", str(path), "-c", "SELECT 1"], capture_output=True,
                              text=True, timeout=120)
     assert refused.returncode != 0 and "version number" in refused.stderr
     wh = Warehouse(old)  # the write open rewrites it
     version, after = _read(path)
-    assert version == f"{STORAGE_VERSION}+" and after == before
+    applied = {"schema_migrations"}  # the same migrations, applied at other times
+    assert version == f"{STORAGE_VERSION}+" and after["schema_migrations"][0] == before["schema_migrations"][0]
+    assert {t: d for t, d in after.items() if t not in applied} == {t: d for t, d in before.items() if t not in applied}
     assert not any(path.with_name(path.name + suffix).exists() for suffix in (BACKUP_SUFFIX, COPY_SUFFIX))
     metrics = [m for (m,) in wh.rows("SELECT DISTINCT metric FROM scores")]
     views = {name for (name,) in cli(path, "SELECT view_name FROM duckdb_views() WHERE NOT internal")}

@@ -42,7 +42,7 @@ def _cost(value: float) -> float:
 ModelName = Annotated[str, AfterValidator(_model_name)]
 CostName = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.@+\-]{0,127}$")]
 Cost = Annotated[float, AfterValidator(_cost)]
-ExtractorName = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.:@+\-]{0,127}$")]
+ExtractorName = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.:@+,\[\]\-]{0,127}$")]  # handcrafted[rgb,mask]
 Costs = dict[CostName, Cost]
 
 
