@@ -304,16 +304,23 @@ def test_a_raising_metric_and_an_out_of_memory_worker_lose_only_their_cells(chai
     hog = next(r for r in unique if cells[r][0] != cells[raising][0])  # in another object's task
     control.write_text(json.dumps({"raise": [cells[raising][1]], "oom": [cells[hog][1]]}))
     faulty = run_flow(score_flow, data_dir, dask_address=address, metrics=["test_fault_cd"])
-    lost_with_hog = [r for r, (oid, _) in cells.items() if oid == cells[hog][0]]  # its object's one task
-    assert faulty["failed"] == 1 + len(lost_with_hog), faulty
-    assert any("InjectedFault" in line and raising in line for line in faulty["failures"]), faulty["failures"]
-    assert any("KilledWorker" in line and "died running it" in line for line in faulty["failures"]), faulty
+    # a dying worker fails the tasks it held (the hog's, and any queued behind it there: Dask sends a worker more
+    # tasks than it runs at once), and only those
+    names = dict(wh.rows("SELECT name, object_id FROM objects"))
+    killed = {names[line.split(":", 1)[0]] for line in faulty["failures"] if "KilledWorker" in line}
+    assert cells[hog][0] in killed and all("died running it" in line for line in faulty["failures"]
+                                           if "KilledWorker" in line), faulty["failures"]
+    lost = {r for r, (oid, _) in cells.items() if oid in killed}
+    if raising not in lost:
+        assert any("InjectedFault" in line and raising in line for line in faulty["failures"]), faulty["failures"]
+    in_killed = wh.rows("SELECT count(*) FROM reconstructions WHERE list_contains(?, object_id)", [sorted(killed)])
+    assert faulty["failed"] == len({raising} - lost) + in_killed[0][0], faulty
     stored = {r for (r,) in wh.rows("SELECT recon_id FROM scores WHERE metric = 'test_fault_cd'")}
-    assert stored == set(cells) - {raising, *lost_with_hog}  # everything else landed
+    assert stored == set(cells) - {raising} - lost  # everything else landed
 
     control.write_text("{}")
     rerun = run_flow(score_flow, data_dir, dask_address=address, metrics=["test_fault_cd"])
-    assert rerun["failures"] == [] and rerun["computed"] == 1 + len(lost_with_hog)
+    assert rerun["failures"] == [] and rerun["computed"] == faulty["failed"]
     rows = wh.rows("SELECT recon_id, count(*) FROM scores WHERE metric = 'test_fault_cd' GROUP BY 1")
     assert sorted(r for r, _ in rows) == sorted(cells) and {c for _, c in rows} == {1}
 
