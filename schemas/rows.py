@@ -254,6 +254,67 @@ class EvaluationChoiceRow(Row):
     best: str
 
 
+class ExperimentRunRow(Row):
+    TABLE, KEY = "experiment_runs", ("run_id",)
+    run_id: str
+    analysis: Literal["proxy_ablation", "scalability", "sweep", "policy"]
+    dataset: str
+    metric: str
+    params: Json | None = None
+    created_at: datetime = db_default()
+
+
+class ProxyAblationRow(Row):
+    TABLE, KEY = "experiment_proxy_ablation", ("run_id", "seed", "z_mode", "subspace")
+    run_id: str
+    seed: int
+    router: str
+    z_mode: str
+    subspace: str
+    regret: float
+    baseline_regret: float
+
+
+class ScalabilityRow(Row):
+    TABLE, KEY = "experiment_scalability", ("run_id", "seed", "router", "n_invariant", "subspace")
+    run_id: str
+    seed: int
+    router: str
+    n_invariant: int
+    subspace: str
+    regret: float
+    baseline_regret: float
+    retrained: bool
+
+
+class SweepRow(Row):
+    TABLE, KEY = "experiment_sweeps", ("run_id", "seed", "value_index")
+    run_id: str
+    seed: int
+    router: str
+    param: str
+    value_index: int
+    value: str  # JSON text: a number, a boolean or a choice
+    subspace: str
+    regret: float
+    baseline_regret: float
+
+
+class PolicyRow(Row):
+    TABLE, KEY = "experiment_policy", ("run_id", "seed", "router", "subspace", "grouping", "group_label", "model")
+    run_id: str
+    seed: int
+    router: str
+    subspace: str
+    grouping: str
+    group_label: str
+    model: str
+    chosen: float
+    best: float
+    n_rows: int
+
+
 ROW_MODELS: dict[str, type[Row]] = {model.TABLE: model for model in (
     DatasetRow, ObjectRow, ViewRow, ModelRow, ModelRemovalRow, ReconstructionRow, RegistrationRow, MetricRow, ScoreRow, FeatureRow,
-    RouterRunRow, EvaluationRunRow, EvaluationRow, EvaluationCurveRow, EvaluationChoiceRow)}
+    RouterRunRow, EvaluationRunRow, EvaluationRow, EvaluationCurveRow, EvaluationChoiceRow,
+    ExperimentRunRow, ProxyAblationRow, ScalabilityRow, SweepRow, PolicyRow)}

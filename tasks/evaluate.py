@@ -12,6 +12,7 @@ from prefect import task
 
 from schemas.rows import EvaluationChoiceRow, EvaluationCurveRow, EvaluationRow
 from scout.routing.evaluation.protocol import evaluate_seed
+from scout.routing.evaluation.splits import CrossDatasetSplit, SplitSpec
 from scout.routing.registry import make_router
 from tasks.artifacts import ArtifactStore, read_bytes
 from tasks.train import ScoreMatrix
@@ -28,16 +29,23 @@ class EvalData(ScoreMatrix, Protocol):
 def write_eval_data(data: EvalData, fingerprint: str, artifacts_root: str) -> str:
     """Store the matrix the seeds evaluate on as ``eval-data/<fingerprint>.npz``; returns its URI."""
     buf = io.BytesIO()
+    datasets = getattr(data, "datasets", None)  # each row's dataset, for the cross-dataset split
     np.savez(buf, X=data.X, S=data.S, objects=data.objects.astype(str), categories=data.categories.astype(str),
              kinds=np.asarray(data.kinds), models=np.asarray(data.models),
              higher_is_better=np.asarray(data.higher_is_better), elevations=data.elevations,
-             lightings=data.lightings.astype(str), view_ids=data.view_ids.astype(str))
+             lightings=data.lightings.astype(str), view_ids=data.view_ids.astype(str),
+             **({} if datasets is None else {"datasets": np.asarray(datasets).astype(str)}))
     return ArtifactStore(artifacts_root).write_bytes(("eval-data", f"{fingerprint}.npz"), buf.getvalue())
 
 
 def load_eval_data(uri: str) -> dict[str, np.ndarray]:
     with np.load(io.BytesIO(read_bytes(uri)), allow_pickle=False) as arrays:
         return {k: arrays[k] for k in arrays.files}
+
+
+def split_from_options(split: str | dict) -> SplitSpec:
+    """The split a flow passes as JSON: a name, or {"train": [A, B], "test": C} for a cross-dataset split."""
+    return CrossDatasetSplit(tuple(split["train"]), split["test"]) if isinstance(split, dict) else split
 
 
 def evaluate_one_seed(data_uri: str, seed: int, routers: list[str], options: dict, run: dict
@@ -47,13 +55,14 @@ def evaluate_one_seed(data_uri: str, seed: int, routers: list[str], options: dic
     torch_threads()
     data = load_eval_data(data_uri)
     factory = partial(make_router, metric=options.get("metric"), profile=options.get("profile"))
+    split = split_from_options(options.get("split", "reference"))
     out: dict[str, list[dict]] = {"evaluations": [], "evaluation_curves": [], "evaluation_choices": []}
     for name in routers:
         result = evaluate_seed(
             data["X"], data["S"], data["objects"], data["categories"], list(data["kinds"]),
-            bool(data["higher_is_better"]), factory, name, seed, split=options.get("split", "reference"),
+            bool(data["higher_is_better"]), factory, name, seed, split=split,
             subspaces=options["subspaces"], families=options["families"], scanner=options.get("scanner"),
-            costs=options.get("costs"), model_names=list(data["models"]))
+            costs=options.get("costs"), model_names=list(data["models"]), datasets=data.get("datasets"))
         out["evaluations"] += [EvaluationRow(**run, **row).to_row() for row in result.evaluation_rows()]
         out["evaluation_curves"] += [EvaluationCurveRow(run_id=run["run_id"], **row).to_row()
                                      for row in result.curve_rows()]

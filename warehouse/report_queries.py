@@ -11,6 +11,7 @@ import duckdb
 import pandas as pd
 
 from warehouse.connect import Warehouse
+from warehouse.experiments import experiment_rows
 
 # One view per valid object that has a view, one per category first (rank), as the contact sheet shows them.
 _RANKED_OBJECTS = ("SELECT o.*, row_number() OVER (PARTITION BY coalesce(o.category, '') ORDER BY o.dataset, o.name)"
@@ -151,6 +152,19 @@ class ReportQueries:
             "SELECT c.router, c.seed, c.chosen, c.best, coalesce(o.category, '(none)') AS category, v.elevation"
             " FROM evaluation_choices c JOIN views v USING (view_id) JOIN objects o USING (object_id)"
             " WHERE c.run_id = ? ORDER BY c.router, c.seed, c.view_id", [run_id]).df()
+
+    # ---------------------------------------------------------------- appendix analyses (scout experiment)
+
+    def experiment_runs(self) -> list[dict]:
+        """{run_id, analysis, dataset, metric, params, created_at} of every experiment run, oldest first."""
+        names = ("run_id", "analysis", "dataset", "metric", "params", "created_at")
+        return [dict(zip(names, r)) for r in self._rows(
+            "SELECT run_id, analysis, dataset, metric, params, created_at::VARCHAR FROM experiment_runs"
+            " ORDER BY created_at, run_id")]
+
+    def experiment_rows(self, run_id: str, analysis: str, metric: str) -> list[dict]:
+        """Every stored seed's rows of one experiment run, as its per-seed function returns them."""
+        return experiment_rows(self.con, run_id, analysis, metric)
 
     # ---------------------------------------------------------------- state
 
