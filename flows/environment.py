@@ -11,7 +11,8 @@ from __future__ import annotations
 import functools
 import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
@@ -97,9 +98,21 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
     server = loopback_server()
     server.port = server.find_available_port()
     url = server.api_url
+    starting: Future = Future()
+    release = threading.Event()
+
+    def start_and_hold() -> None:  # the server dies with the thread that started it (PR_SET_PDEATHSIG): hold it
+        try:
+            server.start(SERVER_START_TIMEOUT_S)
+        except BaseException as exc:
+            starting.set_exception(exc)
+            return
+        starting.set_result(None)
+        release.wait()
+
     executor = ThreadPoolExecutor(1, thread_name_prefix="prefect-api")
-    starting = executor.submit(server.start, SERVER_START_TIMEOUT_S)
-    executor.shutdown(wait=False)  # its one thread ends when the start does
+    executor.submit(start_and_hold)
+    executor.shutdown(wait=False)  # its one thread ends once the server has stopped
 
     def ready() -> str:
         try:
@@ -125,6 +138,7 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
         else:
             starting.exception()  # wait for a start still under way, so stop() finds its process
         server.stop()
+        release.set()
 
 
 # Run first in a child, then exec'd into its real command: Linux sends the child SIGTERM when the thread that started
