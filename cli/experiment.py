@@ -140,9 +140,10 @@ def run_analyses(sel: Selection, analyses: list[Analysis]) -> list[Path]:
     extractor, _ = check_inputs(wh, sel, analyses)
     params = sel.flow_params()
     stages = features_stages(wh, sel, extractor)
+    features_missing = bool(stages)
     runs: dict[str, list[str]] = {}
     for job in analyses:
-        if not stages:  # features exist: plan here, start nothing when every seed is stored
+        if not features_missing:  # plan here, and start nothing when every seed is stored
             planned, _ = plan_experiment(wh, job.name, variants=job.variants, seeds=job.seeds, **params)
             missing = sum(len(p.missing) for p in planned)
             runs[job.name] = [p.row.run_id for p in planned]
@@ -264,23 +265,38 @@ def policy(
                                 seed_list(seeds, "policy"))])
 
 
+def paper_sweeps(text: str) -> list[dict]:
+    """--sweeps: 'all' (every PAPER_SWEEPS entry) or some of them by <router>.<setting>."""
+    from flows.experiment import sweep_variants
+    from scout.routing.evaluation.experiments.sweeps import PAPER_SWEEPS
+
+    if text == "all":
+        return sweep_variants()
+    unknown = sorted(set(split_list(text)) - set(PAPER_SWEEPS))
+    if unknown:
+        raise typer.BadParameter(f"no paper sweep {unknown}; use all or some of {', '.join(PAPER_SWEEPS)}",
+                                 param_hint="--sweeps")
+    return [v for key in split_list(text) for v in sweep_variants(*key.rsplit(".", 1))]
+
+
 @experiment_app.command("all")
 def all_analyses(
     metrics: Metrics = "dcd", seeds: Seeds = None, dataset: DatasetOpt = None, train_datasets: TrainDatasets = None,
     test_dataset: TestDataset = None,
     max_scanners: int = typer.Option(100, min=0, help="Scalability: up to this many view-invariant configurations."),
+    sweeps: str = typer.Option("all", help="Comma-separated paper sweeps (scout.beta, knn.k, ...) or all."),
     profile: Profile = None, sets: SetOption = None, scanner: Scanner = None, extractor: ExtractorOpt = None,
     split: SplitOpt = "reference", out: Out = None, dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """Every analysis with the paper's defaults (proxy ablation, scalability, every paper sweep, policy) on one
     Prefect API and Dask cluster, then the report rebuilt; --seeds, if given, applies to all of them."""
-    from flows.experiment import policy_variant, proxy_variant, scalability_variant, sweep_variants
+    from flows.experiment import policy_variant, proxy_variant, scalability_variant
     from report import build_report
 
     sel = selection(metrics, dataset, train_datasets, test_dataset, extractor, split, scanner, profile, sets, out,
                     dask_address, workers)
     run_analyses(sel, [Analysis("proxy_ablation", [proxy_variant()], seed_list(seeds, "proxy_ablation")),
                        Analysis("scalability", [scalability_variant(max_scanners)], seed_list(seeds, "scalability")),
-                       Analysis("sweep", sweep_variants(), seed_list(seeds, "sweep")),
+                       Analysis("sweep", paper_sweeps(sweeps), seed_list(seeds, "sweep")),
                        Analysis("policy", [policy_variant()], seed_list(seeds, "policy"))])
     console.print(f"report: {build_report(State.data_dir)}")

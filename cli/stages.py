@@ -199,31 +199,47 @@ def evaluate(
     split: str = typer.Option("reference", help="reference (the release's split) or scout."),
     scanner: Optional[str] = typer.Option(None, help="Add a fixed view-invariant option: perfect, none or a score."),
     extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    train_datasets: Optional[str] = typer.Option(
+        None, help="Comma-separated datasets to train on (with --test-dataset; seeds split these only)."),
+    test_dataset: Optional[str] = typer.Option(None, help="The dataset measured, every view of it (with "
+                                                          "--train-datasets)."),
     format: Format = OutputFormat.table,
     dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """Run the paper's evaluation protocol (regret on C0, C, C_dep; deferral curves and AIQ) over seeds, and print
     the normalized regret (with --format csv|json the stage line goes to stderr)."""
-    from flows.checks import check_evaluation_options, check_evaluation_split
+    from flows.checks import check_evaluation_options, check_evaluation_split, check_metrics, check_routers
+    from flows.evaluate import check_data_selection, data_selection
     from scout.routing.scanner_option import parse_fixed_scanner
     from warehouse.lookups import regret_listing
+    from warehouse.matrix import resolve_extractor
 
     fixed = parse_fixed_scanner(scanner)
     chosen, seed_list = parse_routers(routers), parse_seeds(seeds)
     chosen_subspaces = None if subspaces == "all" else split_list(subspaces)
     chosen_families = [] if families == "none" else (None if families == "all" else split_list(families))
     check_evaluation_options(chosen_subspaces, chosen_families, seed_list)
+    train = split_list(train_datasets) if train_datasets else None
+    selected, _, _ = data_selection(dataset, train, test_dataset, split)
     wh = warehouse()
-    check_training_inputs(wh, metric, chosen, dataset, extractor)
-    check_evaluation_split(wh, metric, dataset, split, seed_list)
+    if isinstance(selected, list):  # a cross-dataset run
+        check_metrics([metric])
+        check_routers(chosen)
+        check_data_selection(wh, metric, dataset, train, test_dataset, split, seed_list)
+        resolve_extractor(wh, extractor, selected)
+    else:
+        check_training_inputs(wh, metric, chosen, dataset, extractor)
+        check_evaluation_split(wh, metric, dataset, split, seed_list)
     from flows.evaluate import evaluate_flow  # imports Prefect: after the checks
     from flows.run import run_flows
 
-    stages = missing_features_first(wh, extractor, dataset, "evaluate")
+    stages = [stage for name in (selected if isinstance(selected, list) else [dataset])
+              for stage in missing_features_first(wh, extractor, name, "evaluate")]
     stages.append((evaluate_flow, {
         "metric": metric, "dataset": dataset, "routers": chosen, "seeds": seed_list,
         "subspaces": chosen_subspaces, "families": chosen_families,
-        "extractor": extractor, "split": split, "scanner": None if fixed == "none" else fixed}))
+        "extractor": extractor, "split": split, "scanner": None if fixed == "none" else fixed,
+        "train_datasets": train, "test_dataset": test_dataset}))
     *computed, summary = run_flows(State.data_dir, stages, dask_address, workers)
     for stage_summary in (*computed, summary):
         print_stage_summary(stage_summary, to_stderr=format is not OutputFormat.table)

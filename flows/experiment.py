@@ -129,7 +129,8 @@ def plan_experiment(wh: Warehouse, analysis: str, metrics: list[str], variants: 
             record = settings.record(variant_routers(analysis, variant))
             options = {"metric": metric, "profile": profile, "overrides": dict(overrides or {}),
                        "split": split_option, "scanner": used_scanner, "variant": variant}
-            run_id = "exp_" + stable_hash(analysis, label, ext_name, ext_version, fingerprint, options,
+            identity = {k: v for k, v in options.items() if k != "overrides"}  # their effect is in the record
+            run_id = "exp_" + stable_hash(analysis, label, ext_name, ext_version, fingerprint, identity,
                                           record["routers"])
             params = {**options, "settings": record, "extractor": ext_name, "extractor_version": ext_version,
                       "models": data.models, "kinds": data.kinds, "fingerprint": fingerprint,

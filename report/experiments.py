@@ -81,16 +81,22 @@ def _runs(rows: list[dict]) -> list[ExperimentRun]:
                           r["created_at"]) for r in rows]
 
 
+def unit_name(run: ExperimentRun) -> str:
+    """``<analysis>/<file name>`` of a run's result: per dataset and metric (and sweep), the proxy ablation's metrics
+    together."""
+    name = slug(run.dataset)
+    if run.analysis != "proxy_ablation":
+        name += f"_{slug(run.metric)}"
+    if run.analysis == "sweep":
+        name += f"_{slug(run.variant['router'])}.{slug(run.variant['param'])}"
+    return f"{run.analysis}/{name}"
+
+
 def _units(runs: Sequence[ExperimentRun]) -> list[tuple[str, list[ExperimentRun]]]:
-    """(file name, runs) of each result: one per run, the proxy ablation's metrics together per dataset."""
+    """(unit name, runs) of each result, in the runs' order."""
     out: dict[str, list[ExperimentRun]] = {}
     for run in runs:
-        name = slug(run.dataset)
-        if run.analysis != "proxy_ablation":
-            name += f"_{slug(run.metric)}"
-        if run.analysis == "sweep":
-            name += f"_{slug(run.variant['router'])}.{slug(run.variant['param'])}"
-        out.setdefault(f"{run.analysis}/{name}", []).append(run)
+        out.setdefault(unit_name(run), []).append(run)
     return list(out.items())
 
 
@@ -123,10 +129,10 @@ def write_results(wh: Warehouse, run_ids: Sequence[str], root: Path, seeds: Sequ
 
 
 def _latest(runs: list[ExperimentRun]) -> list[ExperimentRun]:
-    """The latest run per (analysis, dataset, metric, variant): the configuration a reader asked for last."""
+    """The latest run per result and metric (a sweep: per setting swept): the configuration asked for last."""
     seen: dict[tuple, ExperimentRun] = {}
     for run in sorted(runs, key=lambda r: r.created_at):
-        seen[(run.analysis, run.dataset, run.metric, repr(sorted(run.variant.items())))] = run
+        seen[(unit_name(run), run.metric)] = run
     return sorted(seen.values(), key=lambda r: (ORDER.index(r.analysis), r.dataset, r.metric, r.created_at))
 
 

@@ -53,11 +53,8 @@ def experiment_rows(wh_or_con: Any, run_id: str, analysis: str, metric: str,
            f" ORDER BY {_ORDER[analysis]}")
     wanted = None if seeds is None else [int(s) for s in seeds]
     params = [run_id, wanted, wanted]
-    if isinstance(wh_or_con, Warehouse):
-        table = wh_or_con.query(sql, params)
-    else:
-        table = wh_or_con.execute(sql, params).arrow()
-        table = table.read_all() if hasattr(table, "read_all") else table
+    table = (wh_or_con.query(sql, params) if isinstance(wh_or_con, Warehouse)
+             else wh_or_con.sql(sql, params=params).to_arrow_table())
     return [as_analysis_row(analysis, metric, r) for r in table.to_pylist()]
 
 
