@@ -179,10 +179,6 @@ def _print_summary(summary: dict) -> None:
     print_stage_summary(summary)
 
 
-def _routers(text: str) -> list[str]:
-    return split_list(text)
-
-
 @experiment_app.command("proxy-ablation")
 def proxy_ablation(
     metrics: Metrics = "dcd", seeds: Seeds = None, dataset: DatasetOpt = None, train_datasets: TrainDatasets = None,
@@ -217,7 +213,7 @@ def scalability(
 
     sel = selection(metrics, dataset, train_datasets, test_dataset, extractor, split, None, profile, sets, out,
                     dask_address, workers)
-    variant = scalability_variant(max_scanners, _routers(routers), scanner_scores)
+    variant = scalability_variant(max_scanners, split_list(routers), scanner_scores)
     run_analyses(sel, [Analysis("scalability", [variant], seed_list(seeds, "scalability"))])
 
 
@@ -261,7 +257,7 @@ def policy(
 
     sel = selection(metrics, dataset, train_datasets, test_dataset, extractor, split, scanner, profile, sets, out,
                     dask_address, workers)
-    run_analyses(sel, [Analysis("policy", [policy_variant(_routers(routers), split_list(subspaces))],
+    run_analyses(sel, [Analysis("policy", [policy_variant(split_list(routers), split_list(subspaces))],
                                 seed_list(seeds, "policy"))])
 
 

@@ -26,7 +26,7 @@ from scout.routing.evaluation.experiments.scalability import (
     SCALABILITY_ROUTERS, SCANNER_SCORES, default_subspaces, scanner_counts,
 )
 from scout.routing.evaluation.experiments.sweeps import PAPER_SWEEPS, sweep_spec
-from scout.routing.evaluation.scanner_option import default_scanner
+from scout.routing.evaluation.scanner_option import apply_scanner, default_scanner, parse_scanner
 from scout.routing.registry import RouterSettings, check_overrides
 from tasks.evaluate import write_eval_data
 from tasks.experiment import ROW_MODELS, experiment_seed_task
@@ -125,6 +125,8 @@ def plan_experiment(wh: Warehouse, analysis: str, metrics: list[str], variants: 
         data = matrices[metric] = load_training_data(wh, metric, ext_name, ext_version, selection)
         fingerprint = fingerprint_of(data, split_option)
         used_scanner = None if analysis == "scalability" else scanner or default_scanner(data.kinds)
+        if used_scanner is not None:  # e.g. 'measured' without measured scanners: refused here, not in every task
+            apply_scanner(parse_scanner(used_scanner), data.S[:1], data.kinds, data.models, data.higher_is_better)
         for variant in variants:
             record = settings.record(variant_routers(analysis, variant))
             options = {"metric": metric, "profile": profile, "overrides": dict(overrides or {}),

@@ -1,5 +1,6 @@
 """Build the static HTML report: dataset, models, regret tables, deferral curves and AIQ, policy by category and
-elevation, read from the warehouse into ``index.html`` plus PNGs (offline: no external assets).
+elevation, the appendix analyses (scout experiment), read from the warehouse into ``index.html`` plus PNGs
+(offline: no external assets).
 
 A section whose data is not in the warehouse yet says which command produces it.
 """

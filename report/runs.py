@@ -57,7 +57,10 @@ def in_order(present: Sequence[str] | set[str], order: Sequence[str]) -> list[st
 
 
 def run_heading(run: EvaluationRun, what: str) -> str:
-    return f"<h3>{esc(what)}: {esc(run.heading)}</h3>" + caption(f"run {run.run_id}, created {run.created_at}")
+    split = run.params.get("split")
+    cross = (caption(f"cross-dataset: trained on {', '.join(split['train'])} (the seeds split these only), measured "
+                     f"on every view of {split['test']}") if isinstance(split, dict) else "")
+    return f"<h3>{esc(what)}: {esc(run.heading)}</h3>" + caption(f"run {run.run_id}, created {run.created_at}") + cross
 
 
 def finite(values: Sequence[object]) -> list[float] | None:

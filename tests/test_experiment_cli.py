@@ -160,6 +160,10 @@ def test_cross_dataset_runs_train_on_one_dataset_and_measure_every_view_of_anoth
     per_seed = wh.rows("SELECT router, seed, count(*) FROM evaluation_choices c JOIN evaluation_runs r USING"
                        " (run_id) WHERE r.dataset = 'cross:dsa->dsb' GROUP BY ALL")
     assert sorted(per_seed) == [(r, s, VIEWS) for r in ("knn", "mean") for s in (0, 1)]
+    from report import build_report
+
+    page = build_report(data_dir, data_dir / "cross-report").read_text()
+    assert "cross-dataset: trained on dsa (the seeds split these only), measured on every view of dsb" in page
 
 
 @pytest.mark.parametrize("args, needles", [
@@ -167,6 +171,7 @@ def test_cross_dataset_runs_train_on_one_dataset_and_measure_every_view_of_anoth
     (("experiment", "proxy-ablation", "--profile", "paper-nope"), ("paper-nope",)),
     (("experiment", "policy", "--scanner", "bogus"), ("unknown scanner option 'bogus'",)),
     (("experiment", "policy", "--train-datasets", "dsa"), ("--test-dataset",)),
+    (("experiment", "policy", "--dataset", "dsa", "--scanner", "measured"), ("needs measured scanner scores",)),
     (("experiment", "policy", "--dataset", "nope"), ("unknown dataset 'nope'",)),
     (("experiment", "policy", "--routers", "scout,nope"), ("unknown router 'nope'",)),
     (("experiment", "sweep", "--router", "knn", "--param", "nope", "--values", "1"), ("knn.nope",)),
