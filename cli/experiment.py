@@ -142,9 +142,11 @@ def run_analyses(sel: Selection, analyses: list[Analysis]) -> list[Path]:
     stages = features_stages(wh, sel, extractor)
     features_missing = bool(stages)
     runs: dict[str, list[str]] = {}
+    loaded: dict = {}  # each metric's data, loaded once for every analysis
     for job in analyses:
         if not features_missing:  # plan here, and start nothing when every seed is stored
-            planned, _ = plan_experiment(wh, job.name, variants=job.variants, seeds=job.seeds, **params)
+            planned, _ = plan_experiment(wh, job.name, variants=job.variants, seeds=job.seeds, loaded=loaded,
+                                         **params)
             missing = sum(len(p.missing) for p in planned)
             runs[job.name] = [p.row.run_id for p in planned]
             if not missing:

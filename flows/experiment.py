@@ -110,19 +110,22 @@ def plan_experiment(wh: Warehouse, analysis: str, metrics: list[str], variants: 
                     seeds: list[int] | None = None, dataset: str | None = None,
                     train_datasets: list[str] | None = None, test_dataset: str | None = None,
                     extractor: str | None = None, split: str = "reference", scanner: str | None = None,
-                    profile: str | None = None, overrides: dict[str, Any] | None = None
-                    ) -> tuple[list[PlannedRun], dict[str, ScoreMatrix]]:
-    """Every (metric, variant) run of ``analysis`` with the seeds it lacks, and each metric's data (loaded once)."""
+                    profile: str | None = None, overrides: dict[str, Any] | None = None,
+                    loaded: dict[str, ScoreMatrix] | None = None) -> tuple[list[PlannedRun], dict[str, ScoreMatrix]]:
+    """Every (metric, variant) run of ``analysis`` with the seeds it lacks, and each metric's data (taken from
+    ``loaded`` when there, so several analyses of one command load it once)."""
     if analysis not in ANALYSES:
         raise InvalidInputError(f"unknown analysis {analysis!r}; use one of {', '.join(ANALYSES)}")
     seeds = list(DEFAULT_SEEDS[analysis] if seeds is None else seeds)
     check_evaluation_options(None, None, seeds)
     selection, split_option, label = data_selection(dataset, train_datasets, test_dataset, split)
-    planned, matrices = [], {}
+    planned, matrices = [], {} if loaded is None else loaded
     for metric in metrics:
         settings = RouterSettings(metric, profile, overrides or {})
         ext_name, ext_version = resolve_extractor(wh, extractor, selection)
-        data = matrices[metric] = load_training_data(wh, metric, ext_name, ext_version, selection)
+        if metric not in matrices:
+            matrices[metric] = load_training_data(wh, metric, ext_name, ext_version, selection)
+        data = matrices[metric]
         fingerprint = fingerprint_of(data, split_option)
         used_scanner = None if analysis == "scalability" else scanner or default_scanner(data.kinds)
         if used_scanner is not None:  # e.g. 'measured' without measured scanners: refused here, not in every task
