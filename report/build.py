@@ -1,5 +1,6 @@
 """Build the static HTML report: dataset, models, regret tables, deferral curves and AIQ, policy by category and
-elevation, read from the warehouse into ``index.html`` plus PNGs (offline: no external assets).
+elevation, the appendix analyses (scout experiment), read from the warehouse into ``index.html`` plus PNGs
+(offline: no external assets).
 
 A section whose data is not in the warehouse yet says which command produces it.
 """
@@ -11,6 +12,7 @@ from typing import Callable
 
 from report.dataset import dataset_section
 from report.deferral import deferral_section
+from report.experiments import experiments_section
 from report.html import render_page
 from report.jobs import FigureJob, draw_in_process
 from report.models import models_section
@@ -56,7 +58,7 @@ def build_report(data_dir: Path, out_dir: Path | None = None, run_id: str | None
             return page
         runs = evaluation_runs(db, run_id)
         sections = [dataset_section(db, jobs), models_section(db, jobs), regret_section(db, runs),
-                    deferral_section(db, runs, jobs), policy_section(db, runs, jobs)]
+                    deferral_section(db, runs, jobs), policy_section(db, runs, jobs), experiments_section(db, jobs)]
         version = db.schema_version()
     figures.mkdir(parents=True, exist_ok=True)
     draw(jobs, figures)
