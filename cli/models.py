@@ -125,11 +125,13 @@ def models_remove(name: str = typer.Argument(..., help="The model to take out of
 
 @metrics_app.command("list")
 def metrics_list(format: Format = OutputFormat.table) -> None:
-    """The metrics with direction, version, worst value and parameters."""
+    """The metrics with direction, version, worst value and parameters; opt-in ones (the grasp metrics) are
+    computed only when `scout score --metrics` names them."""
     from scout.metrics.registry import list_metrics
 
     rows = [{"metric": m.name, "direction": m.direction, "version": m.version, "worst": float(m.worst_value),
-             "params": json.dumps(m.params, default=str)} for m in list_metrics()]
+             "opt-in": bool(m.opt_in), "params": json.dumps(m.params, default=str)}
+            for m in list_metrics(include_opt_in=True)]
     print_listing(pa.Table.from_pylist(rows), format, "metrics", {"worst": "{:g}".format})
 
 
