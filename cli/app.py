@@ -9,7 +9,7 @@ from typing import Optional
 import typer
 from typer._click.exceptions import NoArgsIsHelpError  # typer 0.29 vendors click; not re-exported
 
-from cli import datasets, grasp, io, models, pipeline, query, report, route, serve, stages
+from cli import datasets, grasp, grasp_experiments, io, models, pipeline, query, report, route, serve, stages
 from cli.context import err, print_error, set_data_dir
 
 
@@ -35,6 +35,7 @@ def main(data_dir: Optional[Path] = typer.Option(
 
 for group in (datasets, stages, pipeline, models, query, route, io, serve, report, grasp):
     app.add_typer(group.app)  # nameless: its commands and sub-groups join the top level
+app.add_typer(grasp_experiments.experiment_app, name="experiment")  # to fold into cli/experiment.py's group
 
 INTERRUPTED = ("[yellow]interrupted[/yellow]: every task that finished is stored; run the same command again "
                "to resume with what is missing")

@@ -11,6 +11,7 @@ from typing import Callable
 
 from report.dataset import dataset_section
 from report.deferral import deferral_section
+from report.grasp import grasp_section
 from report.html import render_page
 from report.jobs import FigureJob, draw_in_process
 from report.models import models_section
@@ -56,7 +57,7 @@ def build_report(data_dir: Path, out_dir: Path | None = None, run_id: str | None
             return page
         runs = evaluation_runs(db, run_id)
         sections = [dataset_section(db, jobs), models_section(db, jobs), regret_section(db, runs),
-                    deferral_section(db, runs, jobs), policy_section(db, runs, jobs)]
+                    deferral_section(db, runs, jobs), policy_section(db, runs, jobs), grasp_section(db, jobs)]
         version = db.schema_version()
     figures.mkdir(parents=True, exist_ok=True)
     draw(jobs, figures)

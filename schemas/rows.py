@@ -257,3 +257,41 @@ class EvaluationChoiceRow(Row):
 ROW_MODELS: dict[str, type[Row]] = {model.TABLE: model for model in (
     DatasetRow, ObjectRow, ViewRow, ModelRow, ModelRemovalRow, ReconstructionRow, RegistrationRow, MetricRow, ScoreRow, FeatureRow,
     RouterRunRow, EvaluationRunRow, EvaluationRow, EvaluationCurveRow, EvaluationChoiceRow)}
+
+
+class GraspExperimentRow(Row):
+    TABLE, KEY = "grasp_experiments", ("experiment_id",)
+    experiment_id: str
+    kind: Literal["grasp", "pick"]
+    routing_id: str
+    params: Json | None = None
+    created_at: datetime = db_default()
+
+
+class GraspChoiceRow(Row):
+    TABLE, KEY = "grasp_choices", ("routing_id", "view_id", "setting")
+    routing_id: str
+    view_id: str
+    setting: Literal["novel_view", "novel_object"]
+    router: str
+    metric: str
+    chosen: str
+    n_train: int
+
+
+class GraspPickRow(Row):
+    TABLE, KEY = "grasp_picks", ("recon_id", "pick_version")
+    recon_id: str
+    pick_version: str
+    attempts: int = Field(gt=0)
+    successes: int = Field(ge=0)
+    executed: int = Field(ge=0)
+    failed: bool
+    error: str | None = None
+    rises: list[float] | None = None
+    cpu_s: float | None = None
+    params: Json | None = None
+    created_at: datetime = db_default()
+
+
+ROW_MODELS.update({model.TABLE: model for model in (GraspExperimentRow, GraspChoiceRow, GraspPickRow)})

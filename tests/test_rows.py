@@ -25,7 +25,7 @@ def ddl(wh: Warehouse) -> dict[str, dict[str, tuple[str, bool, bool]]]:
 
 def test_every_table_has_a_row_model_with_its_columns_types_and_nullability(data_dir):
     tables = ddl(Warehouse(data_dir))
-    assert sorted(ROW_MODELS) == sorted(tables) and len(tables) == 15
+    assert sorted(ROW_MODELS) == sorted(tables) and len(tables) == 18
     for table, cols in tables.items():
         model = columns(ROW_MODELS[table])
         assert list(model) == list(cols), table  # same names, DDL order
