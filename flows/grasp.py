@@ -218,7 +218,7 @@ def draw_figures(wh: Warehouse, objects: list[dict], routing: Routing, experimen
             chosen = {s: m for v, s, m in picked if v == view}
             jobs.append((name, object_figure_task.submit(obj, images.get(view), by_view[view], chosen,
                                                          "robotiq-2f85", 100, 0)))
-    drawn = []
+    drawn = []  # the PNGs are written once all are drawn (files, not rows: nothing to store as each finishes)
     done = collect([f for _, f in jobs], [n for n, _ in jobs], lambda png: 1, "grasp-figures", unit="figures")
     for i, (name, future) in enumerate(jobs):
         if i not in done.failed_index:

@@ -21,14 +21,12 @@ from scout.grasp.surface import MeshQuery
 from scout.register import Registration
 from scout.routing.registry import RouterSettings
 from tasks.artifacts import read_bytes, read_png
-from tasks.evaluate import load_eval_data
+from tasks.evaluate import load_eval_data, torch_threads
 
 
 def choose_held_out(data_uri: str, train: list[int], test: list[int], setting: str, router: str, metric: str,
                     overrides: dict, seed: int, routing_id: str) -> list[dict]:
     """Fit ``router`` on the matrix rows ``train`` and store its zero-cost (C0) choice on each row of ``test``."""
-    from tasks.evaluate import torch_threads
-
     torch_threads()
     data = load_eval_data(data_uri)
     rows = np.asarray(train)
@@ -53,6 +51,10 @@ def stored_registration(row: dict) -> Registration:
                         chamfer_after=float("nan"), seconds=0.0)
 
 
+class _Unusable(ScoutError):
+    """A cell without a usable reconstruction: it counts as failed, with this reason."""
+
+
 def placed_reconstruction(cell: dict) -> trimesh.Trimesh:
     """The cell's reconstruction in the ground truth's world frame, or a ScoutError saying why there is none."""
     if cell["status"] != "ok" or not cell["mesh_uri"]:
@@ -60,10 +62,6 @@ def placed_reconstruction(cell: dict) -> trimesh.Trimesh:
     if cell["registration"] is None:
         raise _Unusable("no stored registration (`scout experiment` scores the route metric first; it failed here)")
     return place_in_world(load_mesh(cell["mesh_uri"]), stored_registration(cell["registration"]))
-
-
-class _Unusable(ScoutError):
-    """A cell without a usable reconstruction: it counts as failed, with this reason."""
 
 
 def pick_object(obj: dict, cells: list[dict], attempts: int, seed: int, n_proposals: int, pick_version: str,

@@ -64,6 +64,8 @@ def _draw_grasps(ax, poses: np.ndarray, openings: np.ndarray, colours: list[str]
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
     lines = [seg for pose, o in zip(poses[:MAX_GRASPS], openings) for seg in gripper_lines(pose, o)]
+    if not lines:  # no grasp planned (e.g. an object wider than the stroke everywhere): the mesh alone
+        return
     ax.add_collection3d(Line3DCollection(lines, colors=[c for c in colours[:MAX_GRASPS] for _ in range(4)],
                                          linewidths=1.2))
 

@@ -125,3 +125,13 @@ def test_experiment_pick_on_one_object_then_rerun(grasp_run, scout):
 def test_bad_experiment_input_is_one_line(built, scout_cli, argv, message):
     code, out, err = scout_cli("--data-dir", str(built), "experiment", "grasp", *argv)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_report_shows_both_tables_and_the_figures(grasp_run):
+    from report.build import build_report
+
+    data_dir = grasp_run[0]
+    page = build_report(data_dir).read_text()
+    assert 'id="grasp-table5"' in page and "SCOUT (novel view)" in page
+    shown = [name for name in (data_dir / "report" / "figures").iterdir() if name.name.startswith("grasp-")]
+    assert len(shown) == 3 and all(f'src="figures/{f.name}"' in page for f in shown)
