@@ -265,7 +265,7 @@ def test_report_renders_warehouse_numbers_in_chromium(built, tmp_path):
     dom.feed(browse(page, tmp_path / "profile", "--dump-dom").stdout)
 
     assert dom.title == "scout report"
-    assert dom.h2 == ["Dataset", "Models", "Regret", "Deferral and AIQ", "Policy"]
+    assert dom.h2 == ["Dataset", "Models", "Regret", "Deferral and AIQ", "Policy", "Grasping"]
 
     # dataset: counts and the escaped reason of the invalid object
     assert _cells(dom, "table-stages")["toy"][:4] == ["builtin", "4", "1", "9"]
