@@ -48,7 +48,7 @@ from scout.register import RegistrationConfig, apply_registration, register_mesh
 from scout.render.backend import ObjectRenderer
 from scout.render.camera import ViewSpec, protocol_views
 
-MODELS = ("lathe", "support-extrude", "mirror-complete", "superquadric")
+MODELS = ("lathe", "support-extrude", "mirror-complete", "superquadric", "convex-hull", "inflate")
 COST_OBJECTS = ("002_master_chef_can", "003_cracker_box", "025_mug", "035_power_drill", "013_apple")
 COST_VIEWS = ((35.0, 30.0), (60.0, 120.0), (85.0, 210.0))
 # two or three of each kind: cans and bottles, bowl and mug, boxes, a ball, tools
@@ -128,6 +128,24 @@ def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
     from scout.catalog.builtin import generate_builtin
 
     return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
+
+
+def complementarity_meshes(which: str, quick: bool, objects: int | None, names: str | None) -> dict[str, trimesh.Trimesh]:
+    """The meshes of the complementarity check: builtin objects, or YCB scans (named, the first N, or MIX_OBJECTS)."""
+    if which == "builtin":
+        return builtin_meshes(4 if quick else objects or 24)
+    from scout.catalog.ycb_pip import ycb_pip_ids
+
+    if names:
+        chosen = names.split(",")
+        unknown = sorted(set(chosen) - set(ycb_pip_ids()))
+        if unknown:
+            raise SystemExit(f"--names: {unknown} are not ycb-pip scans; see scout.catalog.ycb_pip.ycb_pip_ids()")
+    elif objects:
+        chosen = ycb_pip_ids()[:objects]
+    else:
+        chosen = list(MIX_OBJECTS[:3] if quick else MIX_OBJECTS)
+    return {name: ycb_mesh(name) for name in chosen}
 
 
 def object_complementarity(name: str, mesh: trimesh.Trimesh, size: int, protocol: str, registered: bool,
@@ -256,7 +274,9 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
     parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"),
                         help="meshes of the complementarity check")
-    parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
+    parser.add_argument("--objects", type=int,
+                        help="built-in objects (default 24), or the first N of the 78 ycb-pip scans (default: ten mixed)")
+    parser.add_argument("--names", help="comma-separated YCB ids instead of --objects (--set ycb; a tuning subset)")
     parser.add_argument("--registered", action="store_true",
                         help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
     parser.add_argument("--processes", type=int, default=1, help="worker processes of the complementarity check")
@@ -268,10 +288,7 @@ def main(argv: list[str]) -> None:
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
     if not args.skip_mix:
-        if args.set == "builtin":
-            meshes = builtin_meshes(4 if args.quick else args.objects)
-        else:
-            meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
+        meshes = complementarity_meshes(args.set, args.quick, args.objects, args.names)
         asked = [m for m in args.models.split(",") if m and m != "none"]
         if set(asked) - set(MODELS) or (len(asked) < len(MODELS) and not args.reuse):
             raise SystemExit(f"--models takes a subset of {','.join(MODELS)} (or none), and the models left out "

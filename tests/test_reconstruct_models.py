@@ -1,4 +1,4 @@
-"""The four built-in viewpoint-dependent models on 128x128 renders of the shapes they are designed for."""
+"""The built-in viewpoint-dependent models on 128x128 renders of the shapes they are designed for."""
 
 from __future__ import annotations
 
@@ -41,6 +41,8 @@ SHAPES = {
     "bowl": lambda: trimesh.creation.revolve(np.array([[0, 0], [0.03, 0], [0.07, 0.05], [0, 0.05]]), sections=64),
     "ycb_can": lambda: ycb("002_master_chef_can"),
     "ycb_mug": lambda: ycb("025_mug"),
+    "ycb_ball": lambda: ycb("056_tennis_ball"),
+    "ycb_screwdriver": lambda: ycb("044_flat_screwdriver"),
 }
 
 # (model, shape, elevation, azimuth): views each model is designed for
@@ -54,8 +56,12 @@ DESIGNED = [
     ("mirror-complete", "ycb_mug", 35.0, 30.0),
     ("superquadric", "box", 35.0, 30.0),
     ("superquadric", "ycb_can", 45.0, 210.0),
+    ("convex-hull", "box", 60.0, 30.0),
+    ("convex-hull", "ycb_can", 35.0, 120.0),
+    ("inflate", "ycb_screwdriver", 35.0, 30.0),
+    ("inflate", "ycb_screwdriver", 75.0, 210.0),
 ]
-CLOSED = {"lathe", "support-extrude", "superquadric"}  # mirror-complete is closed where Poisson allows
+CLOSED = {"lathe", "support-extrude", "superquadric", "convex-hull", "inflate"}  # mirror-complete: where Poisson allows
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +103,7 @@ def test_same_seed_same_mesh(shapes):
         assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
 
 
-@pytest.mark.parametrize("model_name", ["support-extrude", "mirror-complete", "superquadric"])
+@pytest.mark.parametrize("model_name", ["support-extrude", "mirror-complete", "superquadric", "lathe", "convex-hull"])
 def test_depth_models_refuse_a_view_without_depth(shapes, model_name):
     view = render(shapes["box"], 45.0, 30.0)
     with pytest.raises(InvalidInputError, match="depth"):
@@ -105,59 +111,88 @@ def test_depth_models_refuse_a_view_without_depth(shapes, model_name):
                                                     mask=view.mask))
 
 
-def test_lathe_needs_no_depth(shapes):
-    view = render(shapes["can"], 22.5, 30.0)
-    mesh = call_model(get_model("lathe"), ViewInput(rgb=view.rgb, K=view.K, cam_to_world=view.cam_to_world,
-                                                    mask=view.mask))
-    assert mesh.is_watertight and abs(mesh.bounds[0, 2]) < 1e-9  # stands on the support plane
+def test_lathe_axis_meets_the_normals_of_a_real_can():
+    # the axis of the YCB soup can (centred at x = y = 0 by the loader) from the depth normals, not from the
+    # silhouette's bottom contour (lathe 5 sat up to 3 mm behind it on real cans with rims)
+    from scout.reconstruct.lathe import LatheModel
+
+    can = ycb("005_tomato_soup_can")
+    for elevation, azimuth in ((35.0, 120.0), (75.0, 30.0)):
+        points = backproject(render(can, elevation, azimuth), max_points=20_000, seed=0)
+        axis = LatheModel._axis(points[points[:, 2] > 0], seed=0)
+        assert np.linalg.norm(axis) < 2e-3, f"axis {axis} at {elevation} degrees"
 
 
-def test_lathe_from_above_keeps_a_height(shapes):
-    # seen from above the silhouette shows no side; the height prior keeps the can a solid, not a disc
-    mesh = call_model(get_model("lathe"), render(shapes["can"], 85.0, 30.0), seed=0)
-    height, width = mesh.extents[2], mesh.extents[:2].max()
-    assert 0.5 * width < height < 2.0 * width
+def test_lathe_keeps_a_real_can_tall_from_above(shapes):
+    # seen from 85 degrees the side is hidden: the lid's height comes from the depth and the wall drops straight
+    # down from the rim (lathe 5: a prior height, registered CD-L1 x1000 104 on the YCB soup can; 23 now)
+    truth = ycb("005_tomato_soup_can")
+    mesh = call_model(get_model("lathe"), render(truth, 85.0, 30.0), seed=0)
+    assert abs(mesh.extents[2] / truth.extents[2] - 1.0) < 0.05
+    assert abs(mesh.extents[:2].max() / truth.extents[:2].max() - 1.0) < 0.08
+    assert mesh.is_watertight
 
 
-def test_lathe_keeps_a_ball_round_from_above_the_horizon():
-    # regression (lathe 3): the farthest axis that explains the outline stood the ball's visible part on
-    # the plane (0.081 m wide x 0.053 m tall for this 0.064 m ball); the bottom contour now bounds the
-    # axis and the hidden underside is continued as an arc
-    from scout.catalog.builtin import builtin_object
-
-    ball = builtin_object(7, seed=0)
-    assert ball.kind == "tennis"
-    mesh = call_model(get_model("lathe"), render(ball.mesh, 35.0, 30.0), seed=0)
-    height, width = mesh.extents[2], mesh.extents[:2].max()
-    assert abs(height / width - 1.0) < 0.15
-    assert abs(mesh.bounds[0, 2]) < 1e-9 and mesh.is_watertight
+def test_lathe_hollows_a_real_cup_it_sees_into():
+    # the depth's top envelope about the axis carves the cup's inside (lathe 5 closed it with a lid:
+    # registered CD-L1 x1000 63 on 065-c_cups at 60 degrees; 47 now)
+    truth = ycb("065-c_cups")
+    mesh = call_model(get_model("lathe"), render(truth, 60.0, 30.0), seed=0)
+    assert mesh.volume < 0.5 * mesh.convex_hull.volume
+    assert abs(mesh.extents[2] / truth.extents[2] - 1.0) < 0.1  # 0.94 at 128x128: the foot is hidden
 
 
-def test_lathe_keeps_a_bevelled_can_tall_from_high_above():
-    # regression (lathe 5): the farthest axis put a sharp base corner at the contact, 2-3 mm behind the
-    # bevelled foot; seen from 75 degrees that sank the lid by the offset x tan(75) and more and widened the
-    # can (soda can 117.5 x 67.3 mm: 101.6 x 71.2 mm at 256x256 with lathe 3, 107.2 x 68.8 now); the axis
-    # keeps a prior foot inset
-    from scout.catalog.builtin import builtin_object
-
-    can = builtin_object(0, seed=0)
-    assert can.kind == "can"
-    mesh = call_model(get_model("lathe"), render(can.mesh, 75.0, 30.0, size=256), seed=0)
-    assert abs(mesh.extents[2] / can.mesh.extents[2] - 1.0) < 0.1
-    assert abs(mesh.extents[0] / can.mesh.extents[0] - 1.0) < 0.03
+def test_lathe_continues_a_real_balls_underside():
+    # from 60 degrees a third of the orange is hidden below its seen flank; the flank's arc continues it
+    truth = ycb("017_orange")
+    mesh = call_model(get_model("lathe"), render(truth, 60.0, 30.0), seed=0)
+    assert abs(mesh.extents[2] / mesh.extents[:2].max() - truth.extents[2] / truth.extents[:2].max()) < 0.1
 
 
-def test_lathe_continues_round_flanks_but_not_rims():
-    # regression (lathe 5): a can whose rim stands proud of its base got a ball's hidden underside (the YCB
-    # soup can at 45 degrees: registered CD-L1 x1000 120 with lathe 4, 37 now); only an arc-shaped flank gets one
-    from scout.reconstruct.lathe import _underside
+def test_lathe_continues_round_flanks_but_not_straight_ones():
+    from scout.reconstruct.lathe import _bulge_arc
 
-    heights = np.linspace(0.0, 0.1, 128)
-    ball = np.sqrt(np.clip(0.04 ** 2 - (heights - 0.028) ** 2, 0.0, None))  # cut 12 mm above its bottom
-    radii, depths = _underside(heights, ball)
-    assert len(depths) and abs(depths[0] + 0.012) < 0.004 and radii[0] < 0.5 * ball[0]
-    can = np.where(heights < 0.01, 0.0295, 0.0335)  # a rim 4 mm proud of the base, 10 mm up
-    assert len(_underside(heights, can)[1]) == 0
+    dz = -np.linspace(0.0, 0.02, 20)  # below the widest slice of a 30 mm ball
+    ball = 0.03 - np.sqrt(0.03 ** 2 - dz ** 2)
+    assert abs(_bulge_arc(dz, ball) - 0.03) < 0.002
+    assert _bulge_arc(dz, np.zeros_like(dz)) is None  # a can's straight wall
+    assert _bulge_arc(dz, 0.2 * np.abs(dz)) is None  # a cup's taper
+
+
+def test_convex_hull_keeps_a_real_box_square():
+    # the hull of the seen faces and their footprint keeps the YCB sugar box's edges; its volume is the box's
+    truth = ycb("004_sugar_box")
+    mesh = call_model(get_model("convex-hull"), render(truth, 60.0, 120.0), seed=0)
+    assert mesh.is_watertight and abs(mesh.bounds[0, 2]) < 1e-9
+    assert abs(mesh.volume / truth.convex_hull.volume - 1.0) < 0.05
+
+
+def test_inflate_rounds_a_real_handle_that_extrusion_squares(shapes):
+    # the screwdriver lies on the table: from 35 degrees the underside of its round handle is hidden, which
+    # extrusion fills with straight walls and inflation with the circular section the silhouette's width gives
+    truth = shapes["ycb_screwdriver"]
+    view = render(truth, 35.0, 30.0)
+    inflated, extruded = (call_model(get_model(m), view, seed=0) for m in ("inflate", "support-extrude"))
+    assert chamfer(inflated, truth) < 0.75 * chamfer(extruded, truth)  # 2.0 vs 3.5 mm at 128x128
+
+
+def test_inflate_keeps_a_real_ball_whole(shapes):
+    truth = shapes["ycb_ball"]
+    mesh = call_model(get_model("inflate"), render(truth, 75.0, 30.0), seed=0)
+    assert mesh.is_watertight and abs(mesh.volume / truth.convex_hull.volume - 1.0) < 0.1
+
+
+def test_inflate_drops_pinched_cells():
+    from scout.reconstruct.inflate import _without_pinches
+
+    cells = np.zeros((6, 6), dtype=bool)
+    cells[1, 1] = cells[2, 2] = cells[3, 1] = True  # two diagonal contacts around cell (2, 2)
+    cells[4:, 4:] = True  # a 2x2 block touching nothing: kept whole
+    kept = _without_pinches(cells)
+    padded = np.pad(kept, 1)
+    tl, tr, bl, br = padded[:-1, :-1], padded[:-1, 1:], padded[1:, :-1], padded[1:, 1:]
+    assert not ((tl & br & ~tr & ~bl) | (tr & bl & ~tl & ~br)).any()
+    assert kept[4:, 4:].all() and kept.sum() >= 5
 
 
 def test_backprojection_and_visibility_agree_with_the_render(shapes):

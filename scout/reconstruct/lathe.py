@@ -1,77 +1,54 @@
-"""``lathe``: a surface of revolution about a vertical (gravity) axis, from the silhouette alone.
+"""``lathe``: a surface of revolution about a vertical (gravity) axis, fitted to one depth view and its silhouette.
 
-For a candidate axis standing on the support plane, every horizontal slice gets the largest circle
-whose projection stays inside the (hole-filled) mask: the visual hull restricted to solids of
-revolution. The axis is the farthest candidate whose solid still reaches the silhouette's bottom
-contour (the lowest pixel of each column; nearer axes explain the outline too, with thinner solids,
-farther ones leave the bottom contour uncovered), brought nearer by a bevelled foot's prior inset where
-the view shows a side (a sharp corner at the contact explains the contour as well, from too far). A
-profile that flares out from that base to a bulge (ball, fruit) has its underside hidden behind the
-grazing rays: it is continued as the bulge's arc and the solid is scaled about the camera centre (which
-keeps its image) until that underside stands on the plane. One view cannot tell a flat top from a cone
-whose slope matches the rays over the silhouette's top, so the profile is cut where it starts to follow
-that slope (flat-top prior); seen from above, where the silhouette shows no side at all, the height is a
-prior share of the width. Needs no depth. Strong on cans and bottles seen from 35 to 75 degrees; weak
-from the top, on balls and fruit (the underside is a guess), bowls, mugs, boxes and tools.
+Every normal line of a surface of revolution meets its axis (Pottmann & Randrup 1998, rotational surface
+fitting to range data), so the axis is the robust least-squares meeting point of the observed normals'
+horizontal lines. About that axis the solid's cross-section in the (distance d, height z) half-plane is
+{d <= r(z)} and {z <= h(d)}: r(z) is the farthest observed point at each height (the side the view
+sees), h(d) the highest observed point at each distance (lids, rims, a cup's or bowl's inside). Below
+the lowest height the view sees, the side continues along the circle or line that fits the lowest
+seen flank (a ball's underside, a cup's taper); between seen heights it is interpolated; everywhere r is
+capped by the silhouette's visual hull about the axis. Strong on cans, cups, bowls, bottles and balls;
+weak on boxes, tools and handles (they are revolved too).
 """
 
 from __future__ import annotations
 
 import math
 
+import contourpy
 import numpy as np
+import open3d as o3d
 import trimesh
-from scipy.ndimage import binary_erosion, binary_fill_holes, median_filter
+from scipy.ndimage import binary_fill_holes, median_filter
 
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
-from scout.reconstruct.partial_cloud import camera_center, horizontal_view_direction, object_mask, pixel_rays
+from scout.reconstruct.partial_cloud import backproject, object_mask
 
-LEVELS = 48  # horizontal slices of the profile while searching the axis
-FINE_LEVELS = 128  # slices of the output profile
-ANGLES = 24  # points tested on each slice's circle
-BISECTIONS = 8  # radius resolution while searching the axis: max_radius / 2**BISECTIONS
-FINE_BISECTIONS = 12  # and of the output profile (at 8 its ~1 mm steps read as a flare at the base)
-BOUNDARY_RAYS = 600  # silhouette-boundary pixels whose rays score an axis candidate
+CLOUD_POINTS = 20_000  # observed points for the profile
+NORMAL_POINTS = 4_000  # of them, with estimated normals, for the axis
+NORMAL_NEIGHBOURS = 20
+AXIS_ITERATIONS = 8  # reweighted least-squares passes (Tukey's biweight)
+HEIGHT_BINS = 128  # slices of the profile r(z)
+RADIUS_BINS = 64  # rings of the top envelope h(d)
+MIN_PIECE_SHARE = 0.05  # pieces of the cross-section smaller than this share of the largest are dropped
+MIN_BIN_POINTS = 3  # a slice with fewer observed points counts as unseen
+MIN_FLANK_SLICES = 4  # seen slices a flank needs before it is continued
+FLANK_SHARE = 0.25  # a straight flank continues along the line of its lowest quarter
+ARC_MIN_DROP = 0.1  # a bulge's flank falls inward by at least this share of its height
+ARC_MAX_MISFIT = 0.15  # and fits its arc within this share of that fall (YCB balls, fruit 0.02-0.14; cups 0.3+)
+FLANK_MIN_SPAN = 0.1  # share of the object's height a flank spans before it is continued (a lid's dish is none)
+ANGLES = 24  # points tested on each slice's circle against the silhouette
+HULL_BISECTIONS = 12  # radius resolution of the visual hull: max_radius / 2**HULL_BISECTIONS
 SECTIONS = 48  # facets around the output solid
-BOTTOM_TOLERANCE_PX = 0.2  # mean bottom-contour miss (pixels at the contact's distance) still counted as explained
-T_BISECTIONS = 5  # refinement steps of the axis distance
-UNDERSIDE_MIN_RISE = 0.03  # base-to-bulge widening (share of the bulge radius) that says the underside is hidden
-UNDERSIDE_MIN_SLOPE = 0.1  # and its mean slope dr/dz (a straight wall with a wobble is no flare)
-UNDERSIDE_MAX_DEPTH = 1.2  # cap on the hidden underside's depth (share of the bulge radius)
-UNDERSIDE_MAX_MISFIT = 0.06  # RMS misfit of the flank's arc (share of the rise): balls 0.01-0.04, rimmed cans 0.1+
-FOOT_INSET = 0.002  # metres: prior inset of the contact edge under the base's widest radius (bevelled feet);
-# 3 mm (the builtin cans' bevel) cost five real YCB containers 6.5% registered CD-L1, 2 mm 2%; over the
-# ten-scan YCB set lathe 5 (2 mm) is neutral against lathe 3 (no inset): geo-mean CD-L1 ratio 1.001
-UNSEEN_ASPECT = 1.0  # height / width prior of a solid whose side the view does not show (seen from above)
 
 
 class _Silhouette:
-    """The hole-filled mask, a fixed sample of its pixel rays and the camera, for scoring axis candidates."""
+    """The hole-filled mask and the camera, to test where a circle about the axis projects."""
 
-    def __init__(self, view: ViewInput, seed: int) -> None:
+    def __init__(self, view: ViewInput) -> None:
         self.view = view
-        self.mask = binary_fill_holes(object_mask(view))
-        self.mask_float = self.mask.astype(np.float32)
-        vs, us = np.nonzero(self.mask)
-        if len(us) < 10:
-            raise ReconstructionError(f"lathe: the mask has {len(us)} pixels; too few to fit a profile")
-        self.us, self.vs = us, vs
-        bvs, bus = np.nonzero(self.mask & ~binary_erosion(self.mask))
-        pick = np.random.default_rng(seed).choice(len(bus), min(BOUNDARY_RAYS, len(bus)), replace=False)
-        self.rays = pixel_rays(view, bus[pick], bvs[pick])
-        # the bottom contour: the lowest mask pixel of every column (what the base, or the underside, explains)
-        cols = np.unique(us)
-        lowest = np.full(view.width, -1)
-        np.maximum.at(lowest, us, vs)
-        lowest = lowest[cols]
-        self.bottom_rays = pixel_rays(view, cols, lowest)
-        self.eye = camera_center(view)
+        self.mask = binary_fill_holes(object_mask(view)).astype(np.float32)
         self.world_to_cam = np.linalg.inv(view.cam_to_world)
-
-    def top_ray(self) -> np.ndarray:
-        """World direction of the ray through the middle of the silhouette's top row."""
-        top = self.vs.min()
-        return pixel_rays(self.view, np.array([np.median(self.us[self.vs == top])]), np.array([top]))[0]
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """Whether world points (..., 3) project in front of the camera inside the silhouette.
@@ -88,254 +65,211 @@ class _Silhouette:
         x, y = x[ok], y[ok]
         u, v = x.astype(np.int64), y.astype(np.int64)
         fu, fv = x - u, y - v
-        m = self.mask_float
+        m = self.mask
         level = ((1 - fv) * ((1 - fu) * m[v, u] + fu * m[v, u + 1])
                  + fv * ((1 - fu) * m[v + 1, u] + fu * m[v + 1, u + 1]))
         result = np.zeros(points.shape[:-1], dtype=bool)
         result[ok] = level >= 0.5
         return result
 
-    def carve(self, axes: np.ndarray, heights: np.ndarray, max_radius: float,
-              bisections: int = BISECTIONS) -> np.ndarray:
-        """Profiles (C, H): per axis candidate and height, the largest circle projecting inside the mask.
+    def hull_profile(self, axis: np.ndarray, heights: np.ndarray, max_radius: float) -> np.ndarray:
+        """Per height, the largest circle about the axis that projects inside the silhouette; no bound (inf)
+        where the axis itself projects outside it (an object that is no solid of revolution: a banana's
+        normals meet beside it), so the observed points alone shape the profile there.
 
         The mask is hole-filled, so a circle inside it means the whole disc is inside, and concentric
         circles are nested: the fit is monotone in the radius and bisection finds it.
         """
         angles = np.linspace(0.0, 2.0 * math.pi, ANGLES, endpoint=False)
-        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (A, 2)
-        centres = np.concatenate([np.broadcast_to(axes[:, None, :], (len(axes), len(heights), 2)),
-                                  np.broadcast_to(heights[None, :, None], (len(axes), len(heights), 1))], axis=2)
-        low = np.zeros(centres.shape[:2])
-        high = np.full(centres.shape[:2], max_radius)
-        axis_inside = self.inside(centres)
-        for _ in range(bisections):
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        centres = np.concatenate([np.broadcast_to(axis, (len(heights), 2)), heights[:, None]], axis=1)
+        low, high = np.zeros(len(heights)), np.full(len(heights), max_radius)
+        for _ in range(HULL_BISECTIONS):
             mid = 0.5 * (low + high)
-            points = centres[:, :, None, :].copy()
-            points = np.broadcast_to(points, (*centres.shape[:2], ANGLES, 3)).copy()
-            points[..., :2] += mid[..., None, None] * ring
-            fits = self.inside(points).all(axis=2)
-            low = np.where(fits, mid, low)
-            high = np.where(fits, high, mid)
-        return np.where(axis_inside, low, 0.0)
-
-    def miss(self, axes: np.ndarray, heights: np.ndarray, profiles: np.ndarray,
-             rays: np.ndarray | None = None) -> np.ndarray:
-        """Per candidate, how far (metres, mean) the silhouette's boundary rays pass outside its solid.
-
-        The solid's silhouette should reach the mask boundary everywhere, so the boundary rays should
-        graze it; interior rays say nothing, since every candidate covers the mask's middle.
-        """
-        rays = self.rays if rays is None else rays
-        dz = rays[:, 2]
-        safe = np.where(np.abs(dz) < 1e-9, 1e-9, dz)
-        t = (heights[None, :] - self.eye[2]) / safe[:, None]  # (N, H) ray parameter at each slice
-        # float32: this is the model's hot loop (candidates x rays x slices)
-        points = (self.eye[:2] + t[..., None] * rays[:, None, :2]).astype(np.float32)  # (N, H, 2)
-        offsets = points[None] - axes[:, None, None, :].astype(np.float32)  # (C, N, H, 2)
-        gap = np.sqrt(np.einsum("cnhk,cnhk->cnh", offsets, offsets)) - profiles[:, None, :].astype(np.float32)
-        gap = np.where((t[None] > 0) & (profiles[:, None, :] > 0), gap, np.inf)
-        return np.clip(gap.min(axis=2), 0.0, None).mean(axis=1)
+            points = np.repeat(centres[:, None, :], ANGLES, axis=1)
+            points[..., :2] += mid[:, None, None] * ring
+            fits = self.inside(points).all(axis=1)
+            low, high = np.where(fits, mid, low), np.where(fits, high, mid)
+        return np.where(self.inside(centres), low, np.inf)
 
 
-def _plateau_start(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[int, np.ndarray]:
-    """The first slice whose reach r(z) + slope*z is within tolerance of its plateau (<= 1 when seen from
-    above), and the reach of every occupied slice."""
-    last = int(np.nonzero(profile > 0)[0][-1])
-    reach = profile[: last + 1] + slope * heights[: last + 1]
-    tolerance = 0.02 * profile.max() + 0.5 * slope * (heights[1] - heights[0])
-    return int(np.nonzero(reach >= reach.max() - tolerance)[0][0]), reach
+def revolution_axis(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """xy of the vertical axis that the horizontal normal lines meet best (Tukey-reweighted least squares).
 
-
-def _flat_top(heights: np.ndarray, profile: np.ndarray, slope: float) -> tuple[int, float]:
-    """The top slice's index and the lid's height: where r(z) + slope*z reaches its plateau (the ambiguous
-    cone starts).
-
-    The first slice within the tolerance of the plateau stops short of it by up to tolerance / slope;
-    the wall is carried on up at that slice's radius until its reach meets the plateau's (median) level.
-    A plateau from the base means the silhouette shows no side (a view from above), so any height fits
-    it; the top then comes from the UNSEEN_ASPECT prior instead of collapsing to a disc.
+    A normal's line is weighted by its horizontal share squared: a lid's vertical normals say nothing
+    about the axis. Raises ReconstructionError when the lines are all parallel (no axis is fixed).
     """
-    top, reach = _plateau_start(heights, profile, slope)
-    last = len(reach) - 1
-    if top <= 1:
-        top = max(1, min(last, int(np.searchsorted(heights, 2.0 * UNSEEN_ASPECT * profile.max()))))
-        return top, float(heights[top])
-    plateau = float(np.median(reach[top:]))
-    lid = heights[top] + max(0.0, plateau - reach[top]) / max(slope, 1e-6)
-    return top, float(min(lid, heights[min(top + 1, last)] + (heights[1] - heights[0])))
+    horizontal = normals[:, :2]
+    weight0 = np.einsum("ij,ij->i", horizontal, horizontal)
+    direction = horizontal / np.sqrt(np.maximum(weight0, 1e-12))[:, None]
+    across = np.stack([-direction[:, 1], direction[:, 0]], axis=1)  # unit normal of each line in the plane
+    offsets = np.einsum("ij,ij->i", across, points[:, :2])
+    weight = weight0
+    axis = points[:, :2].mean(axis=0)
+    for _ in range(AXIS_ITERATIONS):
+        A = np.einsum("i,ij,ik->jk", weight, across, across)
+        if np.linalg.eigvalsh(A)[0] < 1e-3 * max(float(np.trace(A)), 1e-12):
+            raise ReconstructionError("lathe: the observed normals are all parallel; no vertical axis fits them")
+        axis = np.linalg.solve(A, across.T @ (weight * offsets))
+        residual = np.abs(across @ axis - offsets)
+        scale = 4.685 * 1.4826 * float(np.median(residual[weight0 > 0.25])) if np.any(weight0 > 0.25) else 0.0
+        weight = weight0 * np.clip(1.0 - (residual / max(scale, 1e-5)) ** 2, 0.0, None) ** 2
+    return axis
+
+
+def side_profile(d: np.ndarray, z: np.ndarray, heights: np.ndarray, hull: np.ndarray) -> np.ndarray:
+    """r(z): the farthest observed point per slice, interpolated between seen slices, continued below the
+    lowest one (the hidden underside, see _underside), and capped by the visual hull."""
+    step = heights[1] - heights[0]
+    slices = np.clip(np.round(z / step).astype(int), 0, len(heights) - 1)
+    farthest = np.full(len(heights), -1.0)
+    np.maximum.at(farthest, slices, d)
+    seen = np.nonzero(np.bincount(slices, minlength=len(heights)) >= MIN_BIN_POINTS)[0]
+    if len(seen) < 2:
+        raise ReconstructionError(f"lathe: the view sees the object at {len(seen)} heights; too few for a profile")
+    seen_radius = median_filter(farthest[seen], size=3, mode="nearest")
+    radius = np.interp(np.arange(len(heights)), seen, seen_radius)
+    below = np.arange(len(heights)) < seen[0]
+    if below.any():
+        radius[below] = _underside(heights[seen], seen_radius, heights[below])
+    return np.clip(np.minimum(radius, hull), 0.0, None)
+
+
+def _underside(z_seen: np.ndarray, r_seen: np.ndarray, z_below: np.ndarray) -> np.ndarray:
+    """The side below the lowest seen slice. A bulge (the seen side narrows from its widest slice, below it
+    or, when nothing below is seen, above it) continues along the arc with a vertical tangent there: a
+    ball's or a fruit's underside. Else a seen flank below the widest slice continues along its lowest
+    quarter's line (a cup's taper); else the side drops straight from the widest slice (seen from above)."""
+    widest = int(np.argmax(r_seen))
+    z_w, r_w = float(z_seen[widest]), float(r_seen[widest])
+    min_span = FLANK_MIN_SPAN * float(z_seen[-1])
+
+    def long_enough(part: np.ndarray) -> bool:
+        return len(part) >= MIN_FLANK_SLICES and float(np.ptp(z_seen[part])) >= min_span
+
+    lower = np.nonzero(z_seen < z_w)[0]
+    flank = lower if long_enough(lower) else np.nonzero(z_seen > z_w)[0]
+    if long_enough(flank):
+        rho = _bulge_arc(z_seen[flank] - z_w, r_w - r_seen[flank])
+        if rho is not None:
+            reach = np.sqrt(np.clip(rho ** 2 - (z_below - z_w) ** 2, 0.0, None))
+            return np.where(z_below >= z_w - rho, r_w - rho + reach, 0.0)
+    if long_enough(lower):
+        z, r = z_seen[lower], r_seen[lower]
+        quarter = max(MIN_FLANK_SLICES, int(np.searchsorted(z, z[0] + FLANK_SHARE * (z_w - z[0]), side="right")))
+        slope, intercept = np.polyfit(z[:quarter], r[:quarter], 1)
+        return np.clip(slope * z_below + intercept, 0.0, r_w)
+    return np.full(len(z_below), r_w)
+
+
+def _bulge_arc(dz: np.ndarray, drop: np.ndarray) -> float | None:
+    """Radius of the arc r = r_w - rho + sqrt(rho^2 - dz^2) (vertical tangent at the widest slice) that best
+    fits the flank's drop from the widest radius, or None when the flank is no such arc (a straight wall,
+    a rim, a bottle's shoulder)."""
+    span, fall = float(np.abs(dz).max()), float(drop.max())
+    if fall < ARC_MIN_DROP * span:
+        return None
+    rhos = np.geomspace(span, 20.0 * span, 60)
+    fits = rhos[:, None] - np.sqrt(np.clip(rhos[:, None] ** 2 - dz[None, :] ** 2, 0.0, None))
+    misfit = np.sqrt(np.mean((fits - drop[None, :]) ** 2, axis=1))
+    best = int(np.argmin(misfit))
+    return float(rhos[best]) if misfit[best] <= ARC_MAX_MISFIT * fall else None
+
+
+def top_profile(d: np.ndarray, z: np.ndarray, max_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ring centres and h(d): the highest observed point per ring; a ring with no point takes its nearest
+    seen neighbours' height."""
+    step = max_radius / RADIUS_BINS
+    rings = np.clip((d / step).astype(int), 0, RADIUS_BINS - 1)
+    highest = np.full(RADIUS_BINS, -np.inf)
+    np.maximum.at(highest, rings, z)
+    seen = np.nonzero(np.isfinite(highest))[0]
+    return (np.arange(RADIUS_BINS) + 0.5) * step, np.interp(np.arange(RADIUS_BINS), seen, highest[seen])
+
+
+def section_outlines(radius: np.ndarray, heights: np.ndarray, centres: np.ndarray,
+                     top: np.ndarray) -> list[np.ndarray]:
+    """The (r, z) outlines of the cross-section {d <= r(z)} and {z <= h(d)}: per piece, the polyline from
+    the axis round it back to the axis, or the closed loop of a piece that does not reach the axis (a thin
+    cup wall the view cannot join to its floor).
+
+    The section is mirrored about the axis and contoured at 1/2 (contourpy's marching squares); pieces
+    smaller than MIN_PIECE_SHARE of the largest are dropped.
+    """
+    occupied = (centres[None, :] <= radius[:, None]) & (heights[:, None] <= top[None, :] + 0.5 * (heights[1] - heights[0]))
+    grid = np.pad(np.concatenate([occupied[:, ::-1], occupied], axis=1), 1).astype(float)
+    step_d, step_z = centres[1] - centres[0], heights[1] - heights[0]
+    xs = np.concatenate([[-centres[-1] - step_d], -centres[::-1], centres, [centres[-1] + step_d]])
+    zs = np.concatenate([[heights[0] - step_z], heights, [heights[-1] + step_z]])
+    loops = [loop for loop in contourpy.contour_generator(xs, zs, grid).lines(0.5) if len(loop) > 3]
+    if not loops:
+        raise ReconstructionError("lathe: the profile encloses nothing")
+    largest = max(abs(_area(loop)) for loop in loops)
+    outlines = []
+    for loop in loops:
+        if abs(_area(loop)) < MIN_PIECE_SHARE * largest or loop[:, 0].max() <= 0.0:
+            continue  # a speck, or the mirror image of a ring
+        loop[:, 1] = np.clip(loop[:, 1], 0.0, heights[-1])  # marching squares' half-cell margins off
+        outlines.append(loop if loop[:, 0].min() > 0.0 else _axis_half(loop))
+    return outlines
+
+
+def _axis_half(loop: np.ndarray) -> np.ndarray:
+    """The d > 0 half of a loop symmetric about the axis, from its bottom crossing to its top one."""
+    loop = loop[:-1] if np.allclose(loop[0], loop[-1]) else loop
+    right = loop[:, 0] > 0.0
+    starts = np.nonzero(right & ~np.roll(right, 1))[0]
+    if len(starts) != 1:
+        raise ReconstructionError("lathe: the profile meets the axis more than twice")
+    loop, right = np.roll(loop, -starts[0], axis=0), np.roll(right, -starts[0])
+    half = loop[: int(np.argmin(right))]
+    if half[0, 1] > half[-1, 1]:
+        half = half[::-1]
+    return np.concatenate([[[0.0, half[0, 1]]], half, [[0.0, half[-1, 1]]]])
+
+
+def _area(loop: np.ndarray) -> float:
+    x, y = loop[:, 0], loop[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 class LatheModel(ViewpointModel):
     spec = ModelSpec(
-        name="lathe", version="5", kind=ModelKind.VIEWPOINT_DEPENDENT,
-        inputs=("mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
+        name="lathe", version="6", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 0.15, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
-        description="surface of revolution about a vertical axis fitted to the silhouette",
+        description="surface of revolution about a vertical axis met by the depth normals, profile from "
+                    "depth and silhouette (Pottmann & Randrup 1998)",
     )
 
     def reconstruct(self, view: ViewInput, seed: int = 0) -> trimesh.Trimesh:
-        sil = _Silhouette(view, seed)
-        forward = horizontal_view_direction(view)[:2]
-        lateral = np.array([-forward[1], forward[0]])
-        contact = self._front_contact(sil)
-        distance = float(np.linalg.norm(np.append(contact, 0.0) - sil.eye))
-        span_px = max(np.ptp(sil.us), np.ptp(sil.vs)) + 1
-        max_radius = 0.6 * span_px * distance / view.K[0, 0]
-        heights = np.linspace(0.0, self._max_height(sil, contact, max_radius), LEVELS)
-
-        def misses(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            axes = contact + offsets[:, :1] * forward + offsets[:, 1:] * lateral
-            profiles = sil.carve(axes, heights, max_radius)
-            return sil.miss(axes, heights, profiles), axes, profiles
-
-        # The axis lies behind the front contact (t >= 0) near its line of sight (s ~ 0). Boundary rays
-        # fix s sharply; along t every axis up to the true one explains the outline (a nearer axis gets
-        # a thinner, leaning solid), the farther ones do not: take the farthest axis that explains it.
-        ts = np.linspace(0.0, 1.4 * max_radius, 8)
-        s_step = max_radius / 8.0
-        lateral_offsets = np.arange(-2, 3) * s_step
-        for _ in range(3):
-            grid = np.array([(t, s) for s in lateral_offsets for t in ts])
-            scores = misses(grid)[0].reshape(len(lateral_offsets), len(ts)).min(axis=1)
-            best_s = lateral_offsets[int(np.argmin(scores))]
-            s_step /= 2.0
-            lateral_offsets = best_s + np.array([-s_step, 0.0, s_step])
-        ts = np.linspace(0.0, 1.4 * max_radius, 28)
-        scores, _, _ = misses(np.stack([ts, np.full_like(ts, best_s)], axis=1))
-        if not np.isfinite(scores.min()):
-            raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-        # The far edge comes from the bottom contour alone: the lowest pixel of each column is what the
-        # base (or the underside) must reach; the other boundary rays hardly change along t, and their
-        # slice quantization would drown the bottom's signal in a mean over all of them.
-        pixel = distance / view.K[0, 0]
-
-        def bottom_miss(t: float) -> float:
-            axis = contact + t * forward + best_s * lateral
-            return float(sil.miss(axis[None], heights, sil.carve(axis[None], heights, max_radius),
-                                  sil.bottom_rays)[0])
-
-        first = int(np.argmin(scores))
-        bottoms = [bottom_miss(t) for t in ts[first:]]
-        threshold = min(bottoms) + BOTTOM_TOLERANCE_PX * pixel
-        last = 0
-        while last + 1 < len(bottoms) and bottoms[last + 1] <= threshold:
-            last += 1
-        near, far = ts[first + last], ts[min(first + last + 1, len(ts) - 1)]
-        for _ in range(T_BISECTIONS):  # the far edge between the last explained and the next t
-            mid = 0.5 * (near + far)
-            if bottom_miss(mid) <= threshold:
-                near = mid
-            else:
-                far = mid
-        fine_heights = np.linspace(0.0, heights[-1], FINE_LEVELS)
-
-        def fine_profile(t: float) -> tuple[np.ndarray, np.ndarray]:
-            axis = contact + t * forward + best_s * lateral
-            profile = sil.carve(axis[None], fine_heights, max_radius, FINE_BISECTIONS)[0]
-            if not np.any(profile > 0):
-                raise ReconstructionError("lathe: no solid of revolution fits inside the silhouette")
-            return axis, median_filter(profile, size=3, mode="nearest")
-
-        axis_xy, profile = fine_profile(near)
-        slope = _cone_slope(sil)
-        # A sharp base corner at the contact explains the bottom contour as well as the rounded or bevelled
-        # foot that real containers stand on, from an axis farther by the foot's inset: take the foot where
-        # the view shows a side (from above, the contact says little about the axis, and the nearer axis
-        # would read the foot's band as a wall).
-        if _plateau_start(fine_heights, profile, slope)[0] > 1:
-            axis_xy, profile = fine_profile(max(0.0, near - FOOT_INSET))
-        return self._solid(sil, axis_xy, fine_heights, profile, slope)
-
-    @staticmethod
-    def _front_contact(sil: _Silhouette) -> np.ndarray:
-        """Where the ray through the lowest silhouette pixel meets the support plane z = 0."""
-        bottom = sil.vs.max()
-        cols = sil.us[sil.vs == bottom]
-        ray = pixel_rays(sil.view, np.array([np.median(cols)]), np.array([bottom]))[0]
-        if ray[2] > -1e-3:
-            raise ReconstructionError("lathe: the camera does not look down onto the support plane "
-                                      f"(ray z-component {ray[2]:.3g}); the object's base cannot be placed")
-        return (sil.eye + (-sil.eye[2] / ray[2]) * ray)[:2]
-
-    @staticmethod
-    def _max_height(sil: _Silhouette, contact: np.ndarray, max_radius: float) -> float:
-        """Upper bound of the object's height: the top silhouette ray's height over the axis range, capped."""
-        ray = sil.top_ray()
-        near = np.linalg.norm(contact - sil.eye[:2])
-        reach = np.array([near, near + 2.0 * max_radius])
-        height = (sil.eye[2] + ray[2] * reach / max(np.linalg.norm(ray[:2]), 1e-6)).max()
-        return float(np.clip(height, 0.2 * max_radius, 6.0 * max_radius))
-
-    @staticmethod
-    def _solid(sil: _Silhouette, axis_xy: np.ndarray, heights: np.ndarray, profile: np.ndarray,
-               slope: float) -> trimesh.Trimesh:
-        top, lid = _flat_top(heights, profile, slope)
-        radius = np.maximum(profile[: top + 1], 0.02 * profile.max())
-        under_r, under_z = _underside(heights[: top + 1], radius)
-        wall = [[radius[top], lid]] if lid > heights[top] + 1e-9 else np.zeros((0, 2))
-        line = np.concatenate([[[0.0, under_z[0] if len(under_z) else 0.0]],
-                               np.stack([under_r, under_z], axis=1).reshape(-1, 2),
-                               np.stack([radius, heights[: top + 1]], axis=1), wall, [[0.0, lid]]])
-        solid = trimesh.creation.revolve(line, sections=SECTIONS)
-        solid.apply_translation([axis_xy[0], axis_xy[1], 0.0])
-        if len(under_z):
-            # a solid scaled about the camera centre keeps its image: the scale that puts the underside's
-            # lowest point on the support plane keeps the silhouette and stands the solid on the plane
-            depth = -float(under_z[0])
-            scale = sil.eye[2] / (sil.eye[2] + depth)
-            solid.apply_transform(trimesh.transformations.scale_matrix(scale, origin=sil.eye))
+        points = backproject(view, max_points=CLOUD_POINTS, seed=seed)
+        points = points[points[:, 2] > 0.0]
+        if len(points) < 50:
+            raise ReconstructionError(f"lathe: {len(points)} object points above the support plane")
+        axis = self._axis(points, seed)
+        d = np.linalg.norm(points[:, :2] - axis, axis=1)
+        max_radius = 1.5 * float(d.max())
+        heights = np.linspace(0.0, float(points[:, 2].max()), HEIGHT_BINS)
+        hull = _Silhouette(view).hull_profile(axis, heights, max_radius)
+        radius = side_profile(d, points[:, 2], heights, hull)
+        centres, top = top_profile(d, points[:, 2], max_radius)
+        pieces = [trimesh.creation.revolve(outline, sections=SECTIONS)
+                  for outline in section_outlines(radius, heights, centres, top)]
+        for piece in pieces:
+            if piece.volume < 0:
+                piece.invert()
+        solid = trimesh.util.concatenate(pieces)
+        solid.apply_translation([axis[0], axis[1], 0.0])
         return solid
 
-
-def _cone_slope(sil: _Silhouette) -> float:
-    """dr/dz of the ambiguous cone: what the rays over the top of the silhouette sweep has their slope."""
-    top_ray = sil.top_ray()
-    elevation = math.atan2(-top_ray[2], np.linalg.norm(top_ray[:2]))
-    return 1.0 / math.tan(max(elevation, math.radians(1.0)))
-
-
-def _underside(heights: np.ndarray, profile: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The hidden underside below a profile that flares out from its base: (radii, heights < 0), bottom first.
-
-    Seen from above the horizon, a rounded underside (ball, fruit, a can's bevel) is hidden behind the
-    rays that graze it, and the farthest axis that explains the bottom contour stands the visible part
-    on the plane, cut where those rays leave it. If the profile widens from its base to a bulge, the
-    arc with a vertical tangent at the bulge through the base is continued down to the axis (or to its
-    lowest point, a flat base): the rounder-profile prior. A profile that does not widen gets nothing, nor
-    one that widens by no more than the foot's inset (FOOT_INSET), which the axis placement put there, nor
-    one whose flank is no arc (the rims and beads of cans).
-    """
-    empty = (np.zeros(0), np.zeros(0))
-    lower = heights <= 0.5 * heights[-1] + 1e-12
-    peak = int(np.argmax(np.where(lower, profile, -np.inf)))
-    r_peak, z_peak, r_base = float(profile[peak]), float(heights[peak]), float(profile[0])
-    rise = r_peak - r_base
-    flare = rise - FOOT_INSET
-    if peak < 2 or flare < UNDERSIDE_MIN_RISE * r_peak or rise < UNDERSIDE_MIN_SLOPE * z_peak:
-        return empty
-    # least-squares arc radius over the flank between base and bulge (vertical tangent at the bulge)
-    z, r = heights[: peak + 1], profile[: peak + 1]
-    lowest = (z_peak ** 2 + rise ** 2) / (2.0 * rise)
-    candidates = lowest * np.geomspace(0.5, 2.0, 41)
-    candidates = candidates[candidates >= z_peak]
-    if not len(candidates):
-        return empty
-    fits = [r_peak - c + np.sqrt(np.maximum(c * c - (z - z_peak) ** 2, 0.0)) for c in candidates]
-    misfits = [np.sqrt(np.mean((f - r) ** 2)) for f in fits]
-    best = int(np.argmin(misfits))
-    if misfits[best] > UNDERSIDE_MAX_MISFIT * rise:  # a rim or a bead, not a round flank
-        return empty
-    rho = float(candidates[best])
-    centre = r_peak - rho
-    bottom = z_peak - (math.sqrt(max(rho * rho - centre * centre, 0.0)) if centre < 0 else rho)
-    depth = min(-bottom, UNDERSIDE_MAX_DEPTH * r_peak)
-    if depth <= heights[1] - heights[0]:
-        return empty
-    zs = np.linspace(-depth, 0.0, max(3, int(round(depth / (heights[1] - heights[0])))), endpoint=False)
-    rs = centre + np.sqrt(np.maximum(rho * rho - (zs - z_peak) ** 2, 0.0))
-    return np.clip(rs, 0.0, None), zs
+    @staticmethod
+    def _axis(points: np.ndarray, seed: int) -> np.ndarray:
+        pick = np.random.default_rng(seed).choice(len(points), min(NORMAL_POINTS, len(points)), replace=False)
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[np.sort(pick)]))
+        cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(NORMAL_NEIGHBOURS))
+        return revolution_axis(np.asarray(cloud.points), np.asarray(cloud.normals))
 
 
 def models() -> list[ViewpointModel]:

@@ -32,6 +32,8 @@ _BUILTIN_FACTORIES: list[str] = [
     "scout.reconstruct.support_extrude:models",
     "scout.reconstruct.mirror_complete:models",
     "scout.reconstruct.superquadric:models",
+    "scout.reconstruct.convex_hull:models",
+    "scout.reconstruct.inflate:models",
     "scout.reconstruct.scanner_tsdf:models",
     "scout.reconstruct.photogrammetry:models",
 ]
