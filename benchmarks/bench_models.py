@@ -214,6 +214,13 @@ def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, r
     return {name: _map_scores(views, _from_json) for name, views in saved["objects"].items()}
 
 
+def write_scores(path: Path, size: int, protocol: str, registered: bool, per_object: dict[str, list[dict]]) -> None:
+    """Every view's per-model scores as JSON (the format load_stored_scores reads), with the model versions."""
+    path.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
+                                "versions": {m: get_model(m).spec.version for m in MODELS},
+                                "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
+
+
 def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool,
                           processes: int = 1, run: tuple[str, ...] = MODELS, reuse: Path | None = None,
                           scores_out: Path | None = None) -> None:
@@ -248,13 +255,12 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
                 cpu[m].extend(result["cpu"][m])
             print(f"{result['name']:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
                                                          for s in scorers), flush=True)
+            if scores_out:  # after every object: a long run stopped early keeps the objects it finished
+                write_scores(scores_out, size, protocol, registered, per_object)
         pool.close()  # let the workers exit on their own (the with block would terminate them mid-teardown)
         pool.join()
     if scores_out:
-        scores_out.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
-                                          "versions": {m: get_model(m).spec.version for m in MODELS},
-                                          "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
-        print(f"per-view scores written to {scores_out}")
+        print(f"per-view scores of {len(per_object)} objects written to {scores_out}")
     for s in scorers:
         total = sum(wins[s].values())
         unit = "unit sphere x1000" if s == "registered" else "mm"
