@@ -236,8 +236,6 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
           f"{size}x{size}, CD-L1 {' and '.join(scorers)}, {processes} process(es); computed: {', '.join(run)}"
           f"{f'; the others from {reuse}' if reuse else ''} ==")
     jobs = [(name, mesh, size, protocol, registered, run, stored.get(name)) for name, mesh in meshes.items()]
-    wins: dict[str, Counter[str]] = {s: Counter() for s in scorers}
-    errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
     per_object: dict[str, list[dict]] = {}
     with multiprocessing.get_context("spawn").Pool(processes) as pool:  # spawn: no EGL context crosses a fork
@@ -246,11 +244,6 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
                 print("   " + line)
             per_object[result["name"]] = result["views"]
             rows = {s: Counter(min(v["scores"][s], key=v["scores"][s].get) for v in result["views"]) for s in scorers}
-            for s in scorers:
-                wins[s].update(rows[s])
-                for v in result["views"]:
-                    for m in MODELS:
-                        errors[s][m].append(v["scores"][s][m])
             for m in MODELS:
                 cpu[m].extend(result["cpu"][m])
             print(f"{result['name']:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
@@ -261,14 +254,44 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
         pool.join()
     if scores_out:
         print(f"per-view scores of {len(per_object)} objects written to {scores_out}")
+    summarize(per_object, scorers, MODELS, cpu)
+
+
+def summarize(per_object: dict[str, list[dict]], scorers: list[str], pool: tuple[str, ...],
+              cpu: dict[str, list[float]] | None = None) -> None:
+    """Per scorer: each model's best-on share and median error among `pool`, then the oracle's regret gap (the
+    mean error of the best single model, by mean, less the oracle's). A failed model scores the registered
+    metric's worst value, or the centred proxy's largest finite error, as the pipeline scores failures."""
+    views = [v for vs in per_object.values() for v in vs]
     for s in scorers:
-        total = sum(wins[s].values())
+        table = np.array([[v["scores"][s][m] for m in pool] for v in views])
+        worst = get_metric("cd_l1").worst_value if s == "registered" else table[np.isfinite(table)].max()
+        table = np.where(np.isfinite(table), table, worst)
+        wins = np.bincount(table.argmin(axis=1), minlength=len(pool))
         unit = "unit sphere x1000" if s == "registered" else "mm"
-        print(f"\n{s}: {'model':16s} {'best on':>8s} {'share':>6s} {'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
-        for m in MODELS:
-            median_cpu = f"{np.median(cpu[m]):13.3f}" if cpu[m] else f"{'(stored)':>13s}"
-            print(f"{'':{len(s) + 2}s}{m:16s} {wins[s][m]:8d} {wins[s][m] / total:6.1%} "
-                  f"{1000 * np.median(errors[s][m]):24.2f} {median_cpu}")
+        print(f"\n{s} ({len(per_object)} objects, {len(views)} views): {'model':16s} {'best on':>8s} {'share':>6s} "
+              f"{'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
+        for j, m in enumerate(pool):
+            median_cpu = f"{np.median(cpu[m]):13.3f}" if cpu and cpu[m] else f"{'(stored)':>13s}"
+            print(f"{'':{len(s) + 2}s}{m:16s} {wins[j]:8d} {wins[j] / len(views):6.1%} "
+                  f"{1000 * np.median(table[:, j]):24.2f} {median_cpu}")
+        means = table.mean(axis=0)
+        single, oracle = int(np.argmin(means)), float(table.min(axis=1).mean())
+        gap = float(means[single]) - oracle
+        print(f"{'':{len(s) + 2}s}oracle regret gap: best single model {pool[single]} mean {1000 * means[single]:.2f}, "
+              f"oracle mean {1000 * oracle:.2f}: gap {1000 * gap:.2f} ({gap / means[single]:.1%} of the single model's)")
+
+
+def summarize_saved(path: Path, pool: tuple[str, ...]) -> None:
+    """The summary of per-view scores saved by --scores-out, over `pool` (a subset of the saved models)."""
+    saved = json.loads(path.read_text())
+    missing = sorted(set(pool) - set(saved["versions"]))
+    if missing:
+        raise SystemExit(f"{path}: no saved scores of {missing}; it holds {sorted(saved['versions'])}")
+    versions = ", ".join(f"{m} {saved['versions'][m]}" for m in pool)
+    print(f"\n== {path.name}: {saved['protocol']} at {saved['size']}x{saved['size']}, versions {versions} ==")
+    scorers = ["centred", *(["registered"] if saved["registered"] else [])]
+    summarize({k: _map_scores(v, _from_json) for k, v in saved["objects"].items()}, scorers, pool)
 
 
 def main(argv: list[str]) -> None:
@@ -290,7 +313,12 @@ def main(argv: list[str]) -> None:
                         help="models the complementarity check computes (the others come from --reuse)")
     parser.add_argument("--reuse", type=Path, help="per-view scores saved by --scores-out, for the models not computed")
     parser.add_argument("--scores-out", type=Path, help="write every view's per-model scores (JSON) here")
+    parser.add_argument("--from-scores", type=Path,
+                        help="only summarize saved per-view scores over --models (a candidate pool); renders nothing")
     args = parser.parse_args(argv)
+    if args.from_scores:
+        summarize_saved(args.from_scores, tuple(m for m in args.models.split(",") if m))
+        return
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
     if not args.skip_mix:

@@ -92,6 +92,9 @@ def test_one_shot_exit_codes(tmp_path, view, capsys):
     paths = write_view_files(view, tmp_path)
     out = tmp_path / "lathe.ply"
     base = ["--image", paths["image"], "--mask", paths["mask"], "--camera", paths["camera"]]
+    assert main(["--model", "lathe", *base, "--out", str(out)]) == 2  # lathe 6 reads the depth
+    assert "needs ['depth']" in capsys.readouterr().err
+    base += ["--depth", paths["depth"]]
     assert main(["--model", "lathe", *base, "--out", str(out)]) == 0
     assert check_output_mesh(trimesh.load(out))
     assert main(["--model", "no-such-model", *base, "--out", str(out)]) == 2
