@@ -98,12 +98,13 @@ def test_model_beats_the_bounding_sphere_on_its_views(shapes, model_name, shape,
 
 def test_same_seed_same_mesh(shapes):
     view = render(shapes["ycb_mug"], 45.0, 30.0)
-    for name in ("lathe", "mirror-complete"):
+    for name in ("lathe", "mirror-complete", "convex-hull", "inflate"):
         a, b = (get_model(name).reconstruct(view, seed=3) for _ in range(2))
         assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
 
 
-@pytest.mark.parametrize("model_name", ["support-extrude", "mirror-complete", "superquadric", "lathe", "convex-hull"])
+@pytest.mark.parametrize("model_name", ["support-extrude", "mirror-complete", "superquadric", "lathe", "convex-hull",
+                                        "inflate"])
 def test_depth_models_refuse_a_view_without_depth(shapes, model_name):
     view = render(shapes["box"], 45.0, 30.0)
     with pytest.raises(InvalidInputError, match="depth"):
@@ -125,7 +126,7 @@ def test_lathe_axis_meets_the_normals_of_a_real_can():
 
 def test_lathe_keeps_a_real_can_tall_from_above(shapes):
     # seen from 85 degrees the side is hidden: the lid's height comes from the depth and the wall drops straight
-    # down from the rim (lathe 5: a prior height, registered CD-L1 x1000 104 on the YCB soup can; 23 now)
+    # down from the rim (lathe 5: a prior height, registered CD-L1 x1000 104 on the YCB soup can at 256x256; 23 now)
     truth = ycb("005_tomato_soup_can")
     mesh = call_model(get_model("lathe"), render(truth, 85.0, 30.0), seed=0)
     assert abs(mesh.extents[2] / truth.extents[2] - 1.0) < 0.05
@@ -135,7 +136,7 @@ def test_lathe_keeps_a_real_can_tall_from_above(shapes):
 
 def test_lathe_hollows_a_real_cup_it_sees_into():
     # the depth's top envelope about the axis carves the cup's inside (lathe 5 closed it with a lid:
-    # registered CD-L1 x1000 63 on 065-c_cups at 60 degrees; 47 now)
+    # registered CD-L1 x1000 62 on 065-c_cups at 60 degrees and 256x256; 48 now)
     truth = ycb("065-c_cups")
     mesh = call_model(get_model("lathe"), render(truth, 60.0, 30.0), seed=0)
     assert mesh.volume < 0.5 * mesh.convex_hull.volume
