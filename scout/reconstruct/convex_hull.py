@@ -22,7 +22,7 @@ class ConvexHullModel(ViewpointModel):
     spec = ModelSpec(
         name="convex-hull", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
-        declared_costs={"latency_s": 0.05, "gpu_memory_gb": 0.0},
+        declared_costs={"latency_s": 0.1, "gpu_memory_gb": 0.0},
         timeout_s=60.0,
         description="convex hull of the back-projected depth and its footprint on the support plane",
     )

@@ -111,7 +111,7 @@ class InflateModel(ViewpointModel):
     spec = ModelSpec(
         name="inflate", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
-        declared_costs={"latency_s": 0.2, "gpu_memory_gb": 0.0},
+        declared_costs={"latency_s": 1.5, "gpu_memory_gb": 0.0},  # 512²: 1.1-1.9 CPU s (chord marching)
         timeout_s=60.0,
         description="observed depth closed by a back surface inflated from the silhouette (circular sections)",
     )
