@@ -16,7 +16,9 @@ recompute only that model against the others' saved scores (--models lathe --reu
 benchmarks/results/complementarity_builtin24_gso15_256.json holds all 24 builtin objects' gso15 scores at
 256² (--objects 24 --protocols gso15 --registered; its model versions are inside), and
 complementarity_ycb10_gso15_256.json the ten YCB scans' (--set ycb --protocols gso15 --registered): the builtin
-set is our own generator's, so check a model change on both.
+set is our own generator's, so check a model change on both. With all six models (lathe 6): the builtin set in
+complementarity_builtin24_gso15_256_pool6.json, 19 spread ycb-pip scans in complementarity_ycb19_gso15_256.json
+(summarize either, or a candidate pool of its models: --from-scores FILE --models a,b,c).
 """
 
 from __future__ import annotations

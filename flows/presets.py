@@ -15,13 +15,19 @@ BENCHMARK_BUILTIN_OBJECTS = 48
 BENCHMARK_PROTOCOLS = {"builtin": ["gso15"], "ycb-pip": ["gso15", "ycb13"]}
 
 
+DEMO_LEAVES_OUT = ("photogrammetry", "convex-hull", "inflate")  # registered models the demo does not run (prefixes)
+
+
 def demo_config() -> PipelineConfig:
     """The main job on the built-in dataset (README: what the demo runs)."""
     from scout.reconstruct.registry import list_models
 
     # Photogrammetry needs a textured object and costs ~15-25 s CPU per object and configuration, more than
     # the rest of the demo's per-object work together; the demo leaves it out (scout pipeline runs it).
-    models = [s.name for s in list_models() if not s.name.startswith("photogrammetry")]
+    # convex-hull and inflate each add the demo's 88 views' reconstructions and their scoring (about a seventh
+    # more work each) to a demo already near its 10-minute budget, and the built-in set is complementary
+    # without them (README "Model pool"): scout pipeline and benchmark-data run them.
+    models = [s.name for s in list_models() if not s.name.startswith(DEMO_LEAVES_OUT)]
     return PipelineConfig(
         datasets=[{"source": "builtin", "objects": 20}, {"source": "ycb-pip", "limit": 2}],
         protocols=[DEMO_PROTOCOL], lightings=["flash"], size=128, models=models, eval_metrics=["dcd"],
