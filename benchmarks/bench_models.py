@@ -16,7 +16,9 @@ recompute only that model against the others' saved scores (--models lathe --reu
 benchmarks/results/complementarity_builtin24_gso15_256.json holds all 24 builtin objects' gso15 scores at
 256² (--objects 24 --protocols gso15 --registered; its model versions are inside), and
 complementarity_ycb10_gso15_256.json the ten YCB scans' (--set ycb --protocols gso15 --registered): the builtin
-set is our own generator's, so check a model change on both.
+set is our own generator's, so check a model change on both. With all six models (lathe 6): the builtin set in
+complementarity_builtin24_gso15_256_pool6.json, 19 spread ycb-pip scans in complementarity_ycb19_gso15_256.json
+(summarize either, or a candidate pool of its models: --from-scores FILE --models a,b,c).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from scout.register import RegistrationConfig, apply_registration, register_mesh
 from scout.render.backend import ObjectRenderer
 from scout.render.camera import ViewSpec, protocol_views
 
-MODELS = ("lathe", "support-extrude", "mirror-complete", "superquadric")
+MODELS = ("lathe", "support-extrude", "mirror-complete", "superquadric", "convex-hull", "inflate")
 COST_OBJECTS = ("002_master_chef_can", "003_cracker_box", "025_mug", "035_power_drill", "013_apple")
 COST_VIEWS = ((35.0, 30.0), (60.0, 120.0), (85.0, 210.0))
 # two or three of each kind: cans and bottles, bowl and mug, boxes, a ball, tools
@@ -130,6 +132,24 @@ def builtin_meshes(n: int) -> dict[str, trimesh.Trimesh]:
     return {obj.name: obj.mesh for obj in generate_builtin(n, seed=0)}
 
 
+def complementarity_meshes(which: str, quick: bool, objects: int | None, names: str | None) -> dict[str, trimesh.Trimesh]:
+    """The meshes of the complementarity check: builtin objects, or YCB scans (named, the first N, or MIX_OBJECTS)."""
+    if which == "builtin":
+        return builtin_meshes(4 if quick else objects or 24)
+    from scout.catalog.ycb_pip import ycb_pip_ids
+
+    if names:
+        chosen = names.split(",")
+        unknown = sorted(set(chosen) - set(ycb_pip_ids()))
+        if unknown:
+            raise SystemExit(f"--names: {unknown} are not ycb-pip scans; see scout.catalog.ycb_pip.ycb_pip_ids()")
+    elif objects:
+        chosen = ycb_pip_ids()[:objects]
+    else:
+        chosen = list(MIX_OBJECTS[:3] if quick else MIX_OBJECTS)
+    return {name: ycb_mesh(name) for name in chosen}
+
+
 def object_complementarity(name: str, mesh: trimesh.Trimesh, size: int, protocol: str, registered: bool,
                            run: tuple[str, ...] = MODELS, stored: list | None = None) -> dict:
     """One mesh's views of `protocol`: per view and scorer every model's error (the models in `run` computed,
@@ -196,6 +216,13 @@ def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, r
     return {name: _map_scores(views, _from_json) for name, views in saved["objects"].items()}
 
 
+def write_scores(path: Path, size: int, protocol: str, registered: bool, per_object: dict[str, list[dict]]) -> None:
+    """Every view's per-model scores as JSON (the format load_stored_scores reads), with the model versions."""
+    path.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
+                                "versions": {m: get_model(m).spec.version for m in MODELS},
+                                "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
+
+
 def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protocol: str, registered: bool,
                           processes: int = 1, run: tuple[str, ...] = MODELS, reuse: Path | None = None,
                           scores_out: Path | None = None) -> None:
@@ -211,8 +238,6 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
           f"{size}x{size}, CD-L1 {' and '.join(scorers)}, {processes} process(es); computed: {', '.join(run)}"
           f"{f'; the others from {reuse}' if reuse else ''} ==")
     jobs = [(name, mesh, size, protocol, registered, run, stored.get(name)) for name, mesh in meshes.items()]
-    wins: dict[str, Counter[str]] = {s: Counter() for s in scorers}
-    errors: dict[str, dict[str, list[float]]] = {s: {m: [] for m in MODELS} for s in scorers}
     cpu: dict[str, list[float]] = {m: [] for m in MODELS}
     per_object: dict[str, list[dict]] = {}
     with multiprocessing.get_context("spawn").Pool(processes) as pool:  # spawn: no EGL context crosses a fork
@@ -221,30 +246,54 @@ def bench_complementarity(meshes: dict[str, trimesh.Trimesh], size: int, protoco
                 print("   " + line)
             per_object[result["name"]] = result["views"]
             rows = {s: Counter(min(v["scores"][s], key=v["scores"][s].get) for v in result["views"]) for s in scorers}
-            for s in scorers:
-                wins[s].update(rows[s])
-                for v in result["views"]:
-                    for m in MODELS:
-                        errors[s][m].append(v["scores"][s][m])
             for m in MODELS:
                 cpu[m].extend(result["cpu"][m])
             print(f"{result['name']:24s} best: " + "; ".join(f"{s} " + ", ".join(f"{m} {rows[s][m]}" for m in MODELS)
                                                          for s in scorers), flush=True)
+            if scores_out:  # after every object: a long run stopped early keeps the objects it finished
+                write_scores(scores_out, size, protocol, registered, per_object)
         pool.close()  # let the workers exit on their own (the with block would terminate them mid-teardown)
         pool.join()
     if scores_out:
-        scores_out.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
-                                          "versions": {m: get_model(m).spec.version for m in MODELS},
-                                          "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
-        print(f"per-view scores written to {scores_out}")
+        print(f"per-view scores of {len(per_object)} objects written to {scores_out}")
+    summarize(per_object, scorers, MODELS, cpu)
+
+
+def summarize(per_object: dict[str, list[dict]], scorers: list[str], pool: tuple[str, ...],
+              cpu: dict[str, list[float]] | None = None) -> None:
+    """Per scorer: each model's best-on share and median error among `pool`, then the oracle's regret gap (the
+    mean error of the best single model, by mean, less the oracle's). A failed model scores the registered
+    metric's worst value, or the centred proxy's largest finite error, as the pipeline scores failures."""
+    views = [v for vs in per_object.values() for v in vs]
     for s in scorers:
-        total = sum(wins[s].values())
+        table = np.array([[v["scores"][s][m] for m in pool] for v in views])
+        worst = get_metric("cd_l1").worst_value if s == "registered" else table[np.isfinite(table)].max()
+        table = np.where(np.isfinite(table), table, worst)
+        wins = np.bincount(table.argmin(axis=1), minlength=len(pool))
         unit = "unit sphere x1000" if s == "registered" else "mm"
-        print(f"\n{s}: {'model':16s} {'best on':>8s} {'share':>6s} {'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
-        for m in MODELS:
-            median_cpu = f"{np.median(cpu[m]):13.3f}" if cpu[m] else f"{'(stored)':>13s}"
-            print(f"{'':{len(s) + 2}s}{m:16s} {wins[s][m]:8d} {wins[s][m] / total:6.1%} "
-                  f"{1000 * np.median(errors[s][m]):24.2f} {median_cpu}")
+        print(f"\n{s} ({len(per_object)} objects, {len(views)} views): {'model':16s} {'best on':>8s} {'share':>6s} "
+              f"{'median CD-L1 ' + unit:>24s} {'median cpu s':>13s}")
+        for j, m in enumerate(pool):
+            median_cpu = f"{np.median(cpu[m]):13.3f}" if cpu and cpu[m] else f"{'(stored)':>13s}"
+            print(f"{'':{len(s) + 2}s}{m:16s} {wins[j]:8d} {wins[j] / len(views):6.1%} "
+                  f"{1000 * np.median(table[:, j]):24.2f} {median_cpu}")
+        means = table.mean(axis=0)
+        single, oracle = int(np.argmin(means)), float(table.min(axis=1).mean())
+        gap = float(means[single]) - oracle
+        print(f"{'':{len(s) + 2}s}oracle regret gap: best single model {pool[single]} mean {1000 * means[single]:.2f}, "
+              f"oracle mean {1000 * oracle:.2f}: gap {1000 * gap:.2f} ({gap / means[single]:.1%} of the single model's)")
+
+
+def summarize_saved(path: Path, pool: tuple[str, ...]) -> None:
+    """The summary of per-view scores saved by --scores-out, over `pool` (a subset of the saved models)."""
+    saved = json.loads(path.read_text())
+    missing = sorted(set(pool) - set(saved["versions"]))
+    if missing:
+        raise SystemExit(f"{path}: no saved scores of {missing}; it holds {sorted(saved['versions'])}")
+    versions = ", ".join(f"{m} {saved['versions'][m]}" for m in pool)
+    print(f"\n== {path.name}: {saved['protocol']} at {saved['size']}x{saved['size']}, versions {versions} ==")
+    scorers = ["centred", *(["registered"] if saved["registered"] else [])]
+    summarize({k: _map_scores(v, _from_json) for k, v in saved["objects"].items()}, scorers, pool)
 
 
 def main(argv: list[str]) -> None:
@@ -256,7 +305,9 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--protocols", default="gso15,ycb13", help="viewpoint protocols of the complementarity check")
     parser.add_argument("--set", default="builtin", choices=("builtin", "ycb"),
                         help="meshes of the complementarity check")
-    parser.add_argument("--objects", type=int, default=24, help="built-in objects (--set builtin)")
+    parser.add_argument("--objects", type=int,
+                        help="built-in objects (default 24), or the first N of the 78 ycb-pip scans (default: ten mixed)")
+    parser.add_argument("--names", help="comma-separated YCB ids instead of --objects (--set ycb; a tuning subset)")
     parser.add_argument("--registered", action="store_true",
                         help="also score as the pipeline does (registration + cd_l1 on the normalized pair)")
     parser.add_argument("--processes", type=int, default=1, help="worker processes of the complementarity check")
@@ -264,14 +315,16 @@ def main(argv: list[str]) -> None:
                         help="models the complementarity check computes (the others come from --reuse)")
     parser.add_argument("--reuse", type=Path, help="per-view scores saved by --scores-out, for the models not computed")
     parser.add_argument("--scores-out", type=Path, help="write every view's per-model scores (JSON) here")
+    parser.add_argument("--from-scores", type=Path,
+                        help="only summarize saved per-view scores over --models (a candidate pool); renders nothing")
     args = parser.parse_args(argv)
+    if args.from_scores:
+        summarize_saved(args.from_scores, tuple(m for m in args.models.split(",") if m))
+        return
     if not args.skip_cost:
         bench_cost(COST_OBJECTS[:2] if args.quick else COST_OBJECTS, 512)
     if not args.skip_mix:
-        if args.set == "builtin":
-            meshes = builtin_meshes(4 if args.quick else args.objects)
-        else:
-            meshes = {name: ycb_mesh(name) for name in (MIX_OBJECTS[:3] if args.quick else MIX_OBJECTS)}
+        meshes = complementarity_meshes(args.set, args.quick, args.objects, args.names)
         asked = [m for m in args.models.split(",") if m and m != "none"]
         if set(asked) - set(MODELS) or (len(asked) < len(MODELS) and not args.reuse):
             raise SystemExit(f"--models takes a subset of {','.join(MODELS)} (or none), and the models left out "
