@@ -9,7 +9,7 @@ from flows.pipeline import PipelineConfig
 # object from views that favour different models (two views left kNN no better than the input-agnostic router).
 DEMO_PROTOCOL = "custom:35@30;45@210;60@120;75@30"
 
-# The benchmark's composition (benchmarks/results/benchmark_estimate.md gives its measured cost):
+# The benchmark's composition (`benchmarks/estimate_benchmark.py` pilots it and writes its measured cost):
 # the 48 built-in objects on gso15, the 78 ycb-pip scans on gso15 and ycb13, both lightings.
 BENCHMARK_BUILTIN_OBJECTS = 48
 BENCHMARK_PROTOCOLS = {"builtin": ["gso15"], "ycb-pip": ["gso15", "ycb13"]}
