@@ -97,8 +97,11 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
     server = launch_loopback_server()  # its process boots while the caller starts the Dask cluster
     url = server.api_url
 
+    answered = []
+
     def ready() -> str:
         wait_until_up(server, SERVER_START_TIMEOUT_S)
+        answered.append(True)
         return url
 
     os.environ["PREFECT_API_URL"] = url  # inherited by Dask worker processes started below
@@ -107,7 +110,7 @@ def prefect_api_starting(data_dir: Path) -> Iterator[Callable[[], str]]:
             yield ready
     finally:
         os.environ.pop("PREFECT_API_URL", None)
-        if server.up:
+        if answered:  # logs queued for a server that never answered cannot be sent
             flush_api_logs()
         server.stop()
 
@@ -120,7 +123,6 @@ def launch_loopback_server():
     server = loopback_server()
     server.port = server.find_available_port()
     server.running = True
-    server.up = False
     server.server_process = server._run_uvicorn_command()  # what SubprocessASGIServer.start does before it polls
     atexit.register(server.stop)
     return server
@@ -139,7 +141,6 @@ def wait_until_up(server, timeout_s: float) -> None:
                     "answered (code 3: its port was taken meanwhile); run the command again")
             try:
                 if client.get(f"{server.api_url}/health").status_code == 200:
-                    server.up = True
                     return
             except httpx.HTTPError:
                 pass

@@ -67,3 +67,14 @@ def check_writable(folder: Path) -> None:
     probe = folder / f".scout-write-probe-{os.getpid()}"
     write_bytes_atomic(probe, b"\0" * 4096)
     probe.unlink()
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id runs on this host (a temp file's or a lock's writer may have been killed)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    return True

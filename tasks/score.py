@@ -83,19 +83,20 @@ def _score_group(group: list[dict], gt: trimesh.Trimesh, target: RegistrationTar
         for cell in group:
             out["scores"] += _failure_rows(cell, str(exc))
         return base
-    computed: dict[tuple[str, str], tuple[float, float] | str] = {}  # (metric, version) -> (value, s) or error
+    computed: dict[tuple[str, str], tuple[float, float]] = {}  # (metric, version) -> (value, seconds)
+    raised: dict[tuple[str, str], str] = {}  # the metric's own fault, not the model's: its cells stay missing
     for cell in group:
         for m in cell["metrics"]:
             metric = get_metric(m["metric"])
             key = (metric.name, metric.version)
-            if key not in computed:
+            if key not in computed and key not in raised:
                 start = time.perf_counter()
                 try:
                     computed[key] = (float(metric.score(pair)), time.perf_counter() - start)
-                except Exception as exc:  # the metric's own fault, not the model's: its cells stay missing
-                    computed[key] = f"{type(exc).__name__}: {exc}"
-            if isinstance(computed[key], str):
-                out["errors"].append(f"{cell['recon_id']} {metric.name}: {computed[key]}")
+                except Exception as exc:
+                    raised[key] = f"{type(exc).__name__}: {exc}"
+            if key in raised:
+                out["errors"].append(f"{cell['recon_id']} {metric.name}: {raised[key]}")
                 continue
             value, seconds = computed[key]
             out["scores"].append(ScoreRow(

@@ -20,6 +20,7 @@ from typing import Callable, Iterator, TypeVar
 
 import duckdb
 
+from scout.atomic import pid_alive
 from warehouse.errors import WarehouseError, WarehouseLockedError
 
 LOCK_WAIT_ENV = "SCOUT_LOCK_WAIT_S"
@@ -106,16 +107,6 @@ def connect_waiting(path: Path, read_only: bool, config: dict, wait_s: float | N
     return retry_while_locked(attempt, duckdb_lock_holder, wait, f"the warehouse {path}")
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class _Busy(Exception):
     def __init__(self, holder: str):
         self.holder = holder
@@ -148,7 +139,7 @@ class WriterLock:
             return "another process"
         text = (f"scout run PID {info.get('pid')} on {info.get('host')} since {info.get('started')} "
                 f"(`{info.get('command')}`)")
-        if holding and info.get("host") == socket.gethostname() and not _alive(int(info.get("pid", 0))):
+        if holding and info.get("host") == socket.gethostname() and not pid_alive(int(info.get("pid", 0))):
             text += ", which has exited: a child process it left holds the lock"
         return text
 

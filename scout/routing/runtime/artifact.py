@@ -22,7 +22,7 @@ import numpy as np
 from safetensors.numpy import load_file, save_file
 
 import scout
-from scout.atomic import fsync_dir
+from scout.atomic import fsync_dir, pid_alive
 from scout.errors import ArtifactError
 from scout.ids import file_sha256
 from scout.routing.base import Router
@@ -123,18 +123,8 @@ def _remove_stale_temporaries(path: Path) -> None:
     """Drop the temporary folders a save of ``path`` killed mid-way left behind (their process is gone)."""
     for stale in path.parent.glob(f".{path.name}.*-*"):
         kind, _, pid = stale.name.rpartition("-")
-        if kind.endswith((".tmp", ".old")) and pid.isdigit() and not _alive(int(pid)):
+        if kind.endswith((".tmp", ".old")) and pid.isdigit() and not pid_alive(int(pid)):
             shutil.rmtree(stale, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _read_document(path: Path) -> dict[str, Any]:
