@@ -97,10 +97,21 @@ def demo(dask_address: DaskAddress = None, workers: Workers = 2) -> None:
 def benchmark_data(size: Size = 256,
                    seeds: str = typer.Option("50-199", help="Evaluation seeds (the paper's 150)."),
                    eval_metrics: str = typer.Option("dcd,cd_l1,iou", help="Metrics to evaluate routers on."),
+                   builtin_objects: int = typer.Option(48, min=1, help="Built-in objects (gso15)."),
+                   ycb_limit: Optional[int] = typer.Option(None, min=1, help="At most this many ycb-pip scans "
+                                                           "(gso15 and ycb13; default: all 78)."),
+                   stages: Optional[str] = typer.Option(None, help="Only these stages, e.g. catalog,generate,"
+                                                        "reconstruct,score,features (default: all)."),
                    dask_address: DaskAddress = None, workers: Workers = 2) -> None:
     """The full benchmark warehouse: 78 ycb-pip scans + 48 builtin objects, gso15 and ycb13, flash and surround,
     the whole pool, all seven metrics, every router on the paper's seeds. Long; prints progress with an ETA per
-    stage; stop it at any point (Ctrl-C, kill) and run it again to resume from what was stored."""
+    stage; stop it at any point (Ctrl-C, kill) and run it again to resume from what was stored. A smaller
+    composition (--builtin-objects, --ycb-limit) grows into a larger one: a later run computes only the new cells."""
+    import dataclasses
+
+    from flows.pipeline import STAGES
     from flows.presets import benchmark_config
 
-    run_pipeline_cli(benchmark_config(size, parse_seeds(seeds), split_list(eval_metrics)), dask_address, workers)
+    config = benchmark_config(size, parse_seeds(seeds), split_list(eval_metrics), builtin_objects, ycb_limit)
+    config = dataclasses.replace(config, stages=tuple(split_list(stages)) if stages else STAGES)
+    run_pipeline_cli(config, dask_address, workers)
