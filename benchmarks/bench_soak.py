@@ -8,6 +8,9 @@ Cells per minute come from the stages' progress lines (one every ~10 s per stage
 runs it, on a fresh data directory (or --data-dir, to resume a stopped soak).
 
     PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_soak.py [--objects 78] [--quick]
+
+--attach PID --log FILE watches a run started elsewhere (`scout benchmark-data ... > FILE 2>&1`) instead: the
+same memory samples and cells per minute (the log followed as it grows), until that process ends.
 """
 
 from __future__ import annotations
@@ -90,6 +93,22 @@ def read_progress(stream, start: float, events: list, log) -> None:
             events.append((time.monotonic() - start, match[1], int(match[2]), int(match[3])))
 
 
+def follow_log(path: Path, start: float, events: list, pid: int) -> None:
+    """read_progress on a log file another process is writing, until process ``pid`` ends."""
+    with open(path, errors="replace") as stream:
+        stream.seek(0, os.SEEK_END)
+        while True:
+            line = stream.readline()
+            if line:
+                match = PROGRESS.match(line)
+                if match:
+                    events.append((time.monotonic() - start, match[1], int(match[2]), int(match[3])))
+            elif not psutil.pid_exists(pid):
+                return
+            else:
+                time.sleep(1.0)
+
+
 def rates(events: list, window_s: float) -> list[tuple[float, str, float]]:
     """(window end, stage, cells per minute in that window) from the progress events."""
     out, last = [], {}
@@ -113,6 +132,37 @@ def memory_trend(samples: list) -> dict[int, tuple[float, float, float]]:
     return out
 
 
+def print_figures(events: list, samples: list, window_s: float, sample_s: float) -> None:
+    """The cells-per-minute table, its median per stage, and each worker's memory trend."""
+    print(f"cells per minute, {window_s:.0f} s windows (from the progress lines):")
+    print(f"{'t (s)':>8s}  {'stage':12s} {'cells/min':>10s}")
+    per_stage = defaultdict(list)
+    for t, stage, rate in rates(events, window_s):
+        print(f"{t:8.0f}  {stage:12s} {rate:10.1f}")
+        per_stage[stage].append(rate)
+    print("median cells/min per stage: " + ", ".join(f"{s} {statistics.median(r):.1f}" for s, r in per_stage.items()))
+
+    print(f"\npeak memory per worker (worker + its model processes), {len(samples)} samples every {sample_s} s:")
+    print(f"{'worker pid':>10s} {'first third MB':>15s} {'last third MB':>14s} {'peak MB':>8s} {'last/first':>10s}")
+    for pid, (first, last, peak) in sorted(memory_trend(samples).items()):
+        print(f"{pid:>10d} {first:15.0f} {last:14.0f} {peak:8.0f} {last / first:10.2f}")
+
+
+def attach(pid: int, log: Path, sample_s: float, window_s: float) -> None:
+    """Watch the running CLI ``pid`` (its output going to ``log``) until it ends, then print the figures."""
+    cli = psutil.Process(pid)
+    print(f"soak (attached): {' '.join(cli.cmdline()[1:])}\nload average before {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores", flush=True)
+    events, samples, stop, start = [], [], threading.Event(), time.monotonic()
+    sampler = threading.Thread(target=sample_memory, args=(cli, sample_s, samples, stop), daemon=True)
+    sampler.start()
+    follow_log(log, start, events, pid)
+    stop.set()
+    sampler.join(timeout=30)
+    print(f"watched {time.monotonic() - start:.0f} s")
+    print_figures(events, samples, window_s, sample_s)
+
+
 def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", type=int, default=78, help="ycb-pip scans (78 = all)")
@@ -124,7 +174,13 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--window-s", type=float, default=60.0, help="cells-per-minute window")
     parser.add_argument("--data-dir", type=Path, default=None, help="resume or keep a soak's warehouse here")
     parser.add_argument("--quick", action="store_true", help="6 objects, 2 viewpoints, 3 fast models, 2 metrics")
+    parser.add_argument("--attach", type=int, metavar="PID", help="watch this running scout command instead")
+    parser.add_argument("--log", type=Path, help="with --attach: the file its output goes to")
     args = parser.parse_args(argv)
+    if args.attach is not None:
+        if args.log is None:
+            parser.error("--attach needs --log FILE (where that command's output goes)")
+        return attach(args.attach, args.log, args.sample_s, args.window_s)
     if args.quick:
         args.window_s, args.sample_s = min(args.window_s, 20.0), min(args.sample_s, 2.0)
     from scout.render.camera import protocol_views
@@ -162,19 +218,7 @@ def main(argv: list[str]) -> None:
     if proc.returncode != 0:
         print(f"pipeline exited with {proc.returncode}")
 
-    print(f"cells per minute, {args.window_s:.0f} s windows (from the progress lines):")
-    print(f"{'t (s)':>8s}  {'stage':12s} {'cells/min':>10s}")
-    for t, stage, rate in rates(events, args.window_s):
-        print(f"{t:8.0f}  {stage:12s} {rate:10.1f}")
-    per_stage = defaultdict(list)
-    for _, stage, rate in rates(events, args.window_s):
-        per_stage[stage].append(rate)
-    print("median cells/min per stage: " + ", ".join(f"{s} {statistics.median(r):.1f}" for s, r in per_stage.items()))
-
-    print(f"\npeak memory per worker (worker + its model processes), {len(samples)} samples every {args.sample_s} s:")
-    print(f"{'worker pid':>10s} {'first third MB':>15s} {'last third MB':>14s} {'peak MB':>8s} {'last/first':>10s}")
-    for pid, (first, last, peak) in sorted(memory_trend(samples).items()):
-        print(f"{pid:>10d} {first:15.0f} {last:14.0f} {peak:8.0f} {last / first:10.2f}")
+    print_figures(events, samples, args.window_s, args.sample_s)
 
     wh = Warehouse(data_dir, read_only=True)
     found = dict(zip(expected, wh.rows("SELECT " + ", ".join(f"(SELECT count(*) FROM {t})" for t in expected))[0]))

@@ -1,4 +1,5 @@
-"""`scout report`: the HTML report of the warehouse, built in this process (no Prefect start-up)."""
+"""`scout report` and `scout tables`: the HTML report and the paper's Markdown tables of the warehouse, built in this
+process (no Prefect start-up)."""
 
 from __future__ import annotations
 
@@ -19,3 +20,15 @@ def report(out: Optional[Path] = typer.Option(None, help="Output folder (default
     from report import build_report
 
     console.print(str(build_report(State.data_dir, out, run_id)))
+
+
+@app.command()
+def tables(out: Path = typer.Option(..., help="Folder for one Markdown file per dataset and metric (+ figures/)."),
+           run_id: Optional[str] = typer.Option(None, help="Evaluation run (default: the latest per dataset and metric).")
+           ) -> None:
+    """Write the paper's result tables as Markdown: normalized regret ± SE with paired t-tests of SCOUT against each
+    router (Tables 1-3), AIQ per deferral family, and SCOUT's policy by category and elevation."""
+    from report.paper_tables import write_paper_tables
+
+    for path in write_paper_tables(State.data_dir, out, run_id):
+        console.print(str(path))

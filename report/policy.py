@@ -4,6 +4,7 @@ best one, and a few sentences reading scout's policy."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -68,36 +69,58 @@ def which_model_when(router: str, by_category: pd.DataFrame, by_elevation: pd.Da
     return " ".join(sentences)
 
 
+@dataclass(frozen=True)
+class Policy:
+    """One run's choices: every router's, and the primary router's by category and by elevation."""
+
+    choices: pd.DataFrame
+    routers: list[str]
+    router: str
+    by_category: pd.DataFrame
+    by_elevation: pd.DataFrame
+
+    def agreement(self) -> list[list[object]]:
+        """[router, test views × seeds, share that chose the truly best, most chosen model] per router."""
+        return [[r, int((self.choices["router"] == r).sum()), float((g["chosen"] == g["best"]).mean()),
+                 g["chosen"].value_counts().idxmax()]
+                for r in self.routers for g in [self.choices[self.choices["router"] == r]]]
+
+
+def run_policy(db: ReportQueries, run: EvaluationRun) -> Policy | None:
+    """The run's policy tables; None when it recorded no choices with known views."""
+    choices = db.choices(run.run_id)
+    if choices.empty:
+        return None
+    routers = in_order(set(choices["router"]), run.routers)
+    models = in_order(set(choices["chosen"]) | set(choices["best"]), run.params.get("models") or [])
+    index = {m: j for j, m in enumerate(models)}
+    router = _primary_router(routers)
+    mine = choices[choices["router"] == router]
+    chosen, best = mine["chosen"].map(index).to_numpy(), mine["best"].map(index).to_numpy()
+    elevations = mine["elevation"].to_numpy(dtype=float, na_value=np.nan)
+    groups = _elevation_groups(elevations)
+    by_cat = policy_frequencies(chosen, best, mine["category"].to_numpy(), models)
+    by_elev = _by_elevation_order(policy_frequencies(chosen, best, groups, models), groups, elevations)
+    return Policy(choices, routers, router, by_cat, by_elev)
+
+
 def policy_section(db: ReportQueries, runs: list[EvaluationRun], jobs: list[FigureJob]) -> Section:
     if not runs:
         return Section("policy", "Policy", note("no evaluation yet — run scout evaluate"))
     parts = []
     for run in runs:
         parts.append(run_heading(run, "Policy"))
-        choices = db.choices(run.run_id)
-        if choices.empty:
+        policy = run_policy(db, run)
+        if policy is None:
             parts.append(note("this run recorded no choices with known views (evaluation_choices)"))
             continue
-        routers = in_order(set(choices["router"]), run.routers)
-        models = in_order(set(choices["chosen"]) | set(choices["best"]), run.params.get("models") or [])
-        index = {m: j for j, m in enumerate(models)}
-        agreement = [[r, int((choices["router"] == r).sum()), float((g["chosen"] == g["best"]).mean()),
-                      g["chosen"].value_counts().idxmax()]
-                     for r in routers for g in [choices[choices["router"] == r]]]
         parts.append(table(f"table-agreement-{run.index}", ["router", "test views × seeds", "chose the best",
-                                                            "most chosen"], agreement))
-        router = _primary_router(routers)
-        mine = choices[choices["router"] == router]
-        chosen, best = mine["chosen"].map(index).to_numpy(), mine["best"].map(index).to_numpy()
-        elevations = mine["elevation"].to_numpy(dtype=float, na_value=np.nan)
-        groups = _elevation_groups(elevations)
-        by_cat = policy_frequencies(chosen, best, mine["category"].to_numpy(), models)
-        by_elev = _by_elevation_order(policy_frequencies(chosen, best, groups, models), groups, elevations)
+                                                            "most chosen"], policy.agreement()))
         imgs = []
-        for freq, grouping, name in ((by_cat, "category", f"policy_{run.index}_category.png"),
-                                     (by_elev, "elevation", f"policy_{run.index}_elevation.png")):
-            jobs.append(FigureJob(write_policy_figure, (freq, router, f"by {grouping}"), (name,)))
+        for freq, grouping, name in ((policy.by_category, "category", f"policy_{run.index}_category.png"),
+                                     (policy.by_elevation, "elevation", f"policy_{run.index}_elevation.png")):
+            jobs.append(FigureJob(write_policy_figure, (freq, policy.router, f"by {grouping}"), (name,)))
             imgs.append(figure(f"figures/{name}", f"policy by {grouping}"))
         parts.append(f'<div class="figs">{"".join(imgs)}</div>')
-        parts.append(f'<p class="policy">{esc(which_model_when(router, by_cat, by_elev))}</p>')
+        parts.append(f'<p class="policy">{esc(which_model_when(policy.router, policy.by_category, policy.by_elevation))}</p>')
     return Section("policy", "Policy", "".join(parts))
