@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 import sys
 import time
 from contextlib import contextmanager
@@ -43,6 +44,9 @@ def configure_environment(data_dir: Path) -> None:
         os.environ.setdefault(key, value)
     home = data_dir / "prefect"
     os.environ.setdefault("PREFECT_HOME", str(home))
+    # Prefect tries to make its home when imported and warns when the data directory does not exist yet (every
+    # first run of a fresh one): the runs that write make it before Prefect writes anything there.
+    warnings.filterwarnings("ignore", message="Failed to create the Prefect home directory", category=UserWarning)
     os.environ.setdefault("PREFECT_RESULTS_LOCAL_STORAGE_PATH", str(home / "results"))
     if "dask" in sys.modules:  # dask reads DASK_* variables on import: one imported before these must reread them
         import dask.config
