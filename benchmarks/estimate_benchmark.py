@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 BUILTIN_FULL, YCB_FULL = 48, 78
 VIEWPOINTS = {"gso15": 15, "ycb13": 13}
 LIGHTINGS = 2
@@ -107,10 +109,14 @@ def evaluate_seed_seconds(n_objects: int, views: int, d: int, n_dependent: int, 
 
     data = synthetic_scores(n_objects=n_objects, views=views, n_categories=20, d=d, n_dependent=n_dependent,
                             n_invariant=n_invariant, seed=0)
+    # the paper's default cost vectors are for its five columns; this pool's are as long as its models
+    k = n_dependent + n_invariant
+    costs = {"latency": np.linspace(0.5, 300.0, k), "memory": np.linspace(1.0, 24.0, n_dependent),
+             "latency_memory": np.linspace(1.0, 10.0, n_dependent)}
     start = time.process_time()
     for name in ALL_ROUTERS:
         evaluate_seed(data.X, data.S, data.objects, data.categories, data.kinds, False,
-                      lambda nm: make_router(nm, metric="dcd", profile="gso"), name, 50, scanner=None)
+                      lambda nm: make_router(nm, metric="dcd", profile="gso"), name, 50, scanner=None, costs=costs)
     return time.process_time() - start
 
 
@@ -157,7 +163,8 @@ def main() -> None:
     wh = Warehouse(data_dir)
     pilot, per_model = pilot_counts(wh), model_seconds(wh)
     full = full_cells()
-    dep_full = full["views"] * 4  # the four CPU viewpoint-dependent models
+    n_dep = sum(1 for m, *_ in per_model if not m.startswith(("scanner", "photogrammetry")))
+    dep_full = full["views"] * n_dep  # every viewpoint-dependent model on every view
     inv_per_object = pilot["invariant"] / max(pilot["objects"], 1)
     dep_s = sum(s for m, n, s, _ in per_model if s and not m.startswith(("scanner", "photogrammetry")))
     inv_s = sum(s for m, n, s, _ in per_model if s and m.startswith(("scanner", "photogrammetry")))
@@ -169,7 +176,7 @@ def main() -> None:
     share = pilot["meshes"] / max(pilot["dependent"] + pilot["invariant"], 1)
     full["meshes"] = round(full["reconstructions"] * share)
     n_models = len({m for m, *_ in per_model})
-    seed_s = evaluate_seed_seconds(full["objects"], full["views"] // full["objects"], 111, 4, n_models - 4)
+    seed_s = evaluate_seed_seconds(full["objects"], full["views"] // full["objects"], 111, n_dep, n_models - n_dep)
     rows = estimate(first, again, pilot, full, seed_s, args.seeds)
     print(f"\nper model in the pilot (count, sum of wall s, failures): "
           + "; ".join(f"{m} {n} {s or 0:.0f} s {f} failed" for m, n, s, f in per_model))
