@@ -138,14 +138,17 @@ def policy_markdown(db: ReportQueries, run: EvaluationRun, figures: Path, prefix
 
 
 def write_paper_tables(data_dir: Path, out_dir: Path, run_id: str | None = None) -> list[Path]:
-    """One Markdown file per evaluation run (the latest per dataset and metric, or ``run_id``) and an index."""
+    """One Markdown file per evaluation run (the latest per dataset and metric, or ``run_id``) and index.md."""
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = out_dir / "figures"
     figures.mkdir(exist_ok=True)
     written = []
     with report_queries(Warehouse(data_dir)) as db:
         runs = evaluation_runs(db, run_id)
-        index = ["# Benchmark results", "", f"From `{db.path}` by `scout tables` (one file per dataset and metric).", ""]
+        index = ["# Benchmark results", "", "Written by `scout tables` from the warehouse below: one file per dataset "
+                 "and metric.", "",
+                 _markdown(["dataset", "source", "objects", "invalid", "views", "reconstructions", "failed", "scores",
+                            "features"], [[str(v) for v in row] for row in db.stage_rows()]), ""]
         for run in runs:
             prefix = slug(f"{run.dataset}-{run.metric}")
             seeds = db.seed_count(run.run_id)
@@ -162,5 +165,5 @@ def write_paper_tables(data_dir: Path, out_dir: Path, run_id: str | None = None)
             index.append(f"- [{run.metric} on {run.dataset}]({path.name}): {seeds} seeds")
         if not runs:
             index.append("(no evaluation run in this warehouse yet: run `scout evaluate` or `scout pipeline`)")
-        (out_dir / "README.md").write_text("\n".join(index) + "\n")
-    return [*written, out_dir / "README.md"]
+        (out_dir / "index.md").write_text("\n".join(index) + "\n")
+    return [*written, out_dir / "index.md"]

@@ -33,7 +33,7 @@ def test_tables_hold_the_runs_regret_aiq_tests_and_policy(tmp_path):
     assert run.returncode == 0, run.stderr
     page = (out / "toy-dcd.md").read_text()
     assert LATEST in page and "3 seeds" in page  # the latest run, not the older one
-    assert "[dcd on toy](toy-dcd.md)" in (out / "README.md").read_text()
+    assert "[dcd on toy](toy-dcd.md)" in (out / "index.md").read_text()
 
     regrets = {(r, s, sub): v for r, s, sub, v in wh.rows(
         "SELECT router, seed, subspace, regret FROM evaluations WHERE run_id = ? AND regret IS NOT NULL", [LATEST])}
@@ -71,4 +71,4 @@ def test_tables_without_evaluations_say_so(tmp_path):
     run = subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(data), "tables", "--out",
                           str(tmp_path / "t")], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
-    assert "no evaluation run" in (tmp_path / "t" / "README.md").read_text()
+    assert "no evaluation run" in (tmp_path / "t" / "index.md").read_text()
