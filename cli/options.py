@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 DaskAddress = Annotated[Optional[str], typer.Option(
-    help="tcp://host:port of a Dask scheduler (default: a local cluster).")]
+    envvar="SCOUT_DASK_ADDRESS", help="tcp://host:port of a Dask scheduler (default: a local cluster).")]
 Workers = Annotated[int, typer.Option(min=1, max=256, help="Local Dask worker processes when no --dask-address.")]
 Size = Annotated[int, typer.Option(min=16, max=4096, help="Image width and height in pixels.")]
 Dataset = Annotated[Optional[str], typer.Option(help="Only this dataset.")]

@@ -27,6 +27,26 @@ def prefect_server(tmp_path_factory):
         yield url
 
 
+@pytest.fixture(scope="module")
+def warm_services(prefect_server):
+    """A warm Prefect API and a 2-worker LocalCluster for one module's CLI subprocesses, as the variables a CLI run
+    reads (PREFECT_API_URL, SCOUT_DASK_ADDRESS): each run would otherwise start both (~10-20 s). Its workers get
+    the environment a run gives its own (flows.environment.OFFLINE_ENV)."""
+    from distributed import LocalCluster
+
+    from flows.environment import OFFLINE_ENV, local_cluster_kwargs
+
+    saved = dict(os.environ)
+    os.environ.update({k: v for k, v in OFFLINE_ENV.items() if k not in os.environ})
+    try:
+        cluster = LocalCluster(**local_cluster_kwargs(2))
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+    with cluster:
+        yield {"PREFECT_API_URL": prefect_server, "SCOUT_DASK_ADDRESS": cluster.scheduler_address}
+
+
 @pytest.fixture
 def scout_cli(capsys):
     """``scout ARGS`` in this process: (exit status, stdout, stderr); os.environ is restored afterwards (the CLI

@@ -20,9 +20,10 @@ RECIPE = REPO / "deploy" / "models" / "examples" / "depth-poisson.toml"
 MODELS = "depth-poisson,support-extrude"
 
 
-def scout(data_dir: Path, *args: str, timeout: int = 900) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
-    env.update(PYTHONPATH=str(REPO), COLUMNS="200")
+def scout(data_dir: Path, *args: str, timeout: int = 900, services: dict | None = None) -> subprocess.CompletedProcess:
+    """`python -m cli`; with ``services`` (warm_services) its flows run on that Prefect API and Dask cluster."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PREFECT_API_URL", "SCOUT_DASK_ADDRESS")}
+    env.update(PYTHONPATH=str(REPO), COLUMNS="200", **(services or {}))
     return subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(data_dir), *args], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -33,18 +34,23 @@ def ok(proc: subprocess.CompletedProcess) -> str:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory) -> tuple[Path, dict[str, str]]:
-    """A warehouse built with the example in the pool; what each command printed."""
+def built(tmp_path_factory, warm_services) -> tuple[Path, dict[str, str]]:
+    """A warehouse built with the example in the pool (its flows on one warm API and cluster); what each command
+    printed."""
     data_dir = tmp_path_factory.mktemp("external-model") / "data"
     printed = {}
-    ok(scout(data_dir, "datasets", "add", "builtin", "--objects", "3"))
-    ok(scout(data_dir, "generate", "--protocol", "custom:45@30", "--lighting", "flash", "--size", "48"))
-    printed["add"] = ok(scout(data_dir, "models", "add", "--recipe", str(RECIPE.relative_to(REPO))))
-    printed["list"] = ok(scout(data_dir, "models", "list", "--format", "json"))
-    printed["reconstruct"] = ok(scout(data_dir, "reconstruct", "--models", MODELS))
-    printed["score"] = ok(scout(data_dir, "score", "--metrics", "cd_l2"))
-    printed["train"] = ok(scout(data_dir, "train", "--metric", "cd_l2", "--router", "lr"))
-    printed["train_rgb"] = ok(scout(data_dir, "train", "--metric", "cd_l2", "--router", "lr", "--inputs", "rgb"))
+
+    def run(*args: str) -> str:
+        return ok(scout(data_dir, *args, services=warm_services))
+
+    run("datasets", "add", "builtin", "--objects", "3")
+    run("generate", "--protocol", "custom:45@30", "--lighting", "flash", "--size", "48")
+    printed["add"] = run("models", "add", "--recipe", str(RECIPE.relative_to(REPO)))
+    printed["list"] = run("models", "list", "--format", "json")
+    printed["reconstruct"] = run("reconstruct", "--models", MODELS)
+    printed["score"] = run("score", "--metrics", "cd_l2")
+    printed["train"] = run("train", "--metric", "cd_l2", "--router", "lr")
+    printed["train_rgb"] = run("train", "--metric", "cd_l2", "--router", "lr", "--inputs", "rgb")
     return data_dir, printed
 
 
