@@ -22,11 +22,12 @@ REPO = Path(__file__).resolve().parents[1]
 LONG = "a-dataset-name-far-longer-than-any-narrow-terminal-is-wide"
 
 
-def scout(data_dir: Path, *args: str, columns: int = 30, timeout: int = 600) -> subprocess.CompletedProcess:
+def scout(data_dir: Path, *args: str, columns: int = 30, timeout: int = 600,
+          services: dict | None = None) -> subprocess.CompletedProcess:
     """`python -m cli` with stdout and stderr piped, a 30-column terminal size, and no outside Prefect API (so a
-    run would start its own server under <data_dir>/prefect)."""
-    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
-    env.update(COLUMNS=str(columns), PYTHONPATH=str(REPO))
+    run would start its own server under <data_dir>/prefect) unless ``services`` (warm_services) gives one."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PREFECT_API_URL", "SCOUT_DASK_ADDRESS")}
+    env.update(COLUMNS=str(columns), PYTHONPATH=str(REPO), **(services or {}))
     return subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(data_dir), *args], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -127,15 +128,16 @@ def test_bad_input_is_refused_before_prefect_starts(scored, args, needles):
     assert not list((scored / "prefect").glob("*.db"))  # no Prefect server was started for it
 
 
-def test_train_after_score_computes_the_features_first_and_a_failing_flow_prints_one_line(scored):
+def test_train_after_score_computes_the_features_first_and_a_failing_flow_prints_one_line(scored, warm_services):
     wh = Warehouse(scored, read_only=True)
     assert wh.rows("SELECT count(*) FROM features") == [(0,)]
-    failed = scout(scored, "train", "--router", "always:nope")  # passes the checks, fails inside the flow
+    # passes the checks, fails inside the flow (run on a warm API and cluster, as against a lasting one)
+    failed = scout(scored, "train", "--router", "always:nope", services=warm_services)
     line = one_error_line(failed, "always: model 'nope' is not one of the columns")
     assert "Traceback" not in failed.stdout + failed.stderr and "Error logging to API" not in failed.stderr, line
     assert "9 views lack handcrafted features; computing them first" in failed.stdout
     assert wh.rows("SELECT count(*) FROM features") == [(9,)]  # stored by the features stage of that run
-    trained = scout(scored, "train", "--router", "mean")
+    trained = scout(scored, "train", "--router", "mean", services=warm_services)
     assert trained.returncode == 0, trained.stderr
     assert "computing them first" not in trained.stdout and "train: mean on dcd -> " in trained.stdout
     artifact = Path(trained.stdout.split(" -> ")[1].split(" (run ")[0].strip())

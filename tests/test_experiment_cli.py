@@ -51,6 +51,14 @@ def data_dir(tmp_path_factory):
     return root / "data"
 
 
+@pytest.fixture(scope="module", autouse=True)
+def warm_cluster(warm_services):
+    """Every command of this module on one warm cluster ($SCOUT_DASK_ADDRESS; each would start a LocalCluster)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SCOUT_DASK_ADDRESS", warm_services["SCOUT_DASK_ADDRESS"])
+        yield
+
+
 def scout_ok(scout_cli, data_dir, *args: str) -> str:
     code, out, err = scout_cli("--data-dir", str(data_dir), *args)
     assert code == 0, out + err
