@@ -49,7 +49,8 @@ def plan_reconstruct(wh: Warehouse, specs: list[ModelSpec], dataset: str | None 
                 inputs = [(v["view_id"], v) for v in views_of[object_id]]
             expected += [{"recon_id": recon_id(input_id, spec.name, spec.version), "object_id": object_id,
                           "model": spec.name, "model_version": spec.version, "timeout_s": spec.timeout_s,
-                          "view": view, "resources": spec.resources, "source": sources[spec.name]}
+                          "view": view, "inputs": list(spec.inputs), "resources": spec.resources,
+                          "source": sources[spec.name]}
                          for input_id, view in inputs]
     return plan_missing_reconstructions(wh, expected, retry_failed)
 

@@ -1,8 +1,13 @@
-"""Run a batch of reconstruction cells of one object in this worker's long-lived model process; return rows."""
+"""Run a batch of reconstruction cells of one object in this worker's long-lived model process; return rows.
+
+Within a batch, a model runs once per distinct input: a view it cannot tell apart from one it already ran on
+(the same viewpoint under the other lighting, for the geometry-only models) gets a copy of that run's mesh and
+row (status, error, measured costs). The built-in models are deterministic given their inputs and seed."""
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
 import tempfile
 import threading
@@ -13,11 +18,10 @@ from pathlib import Path
 from prefect import task
 
 from schemas.rows import ReconstructionRow
-from scout.ids import file_sha256
 from scout.reconstruct.registry import ModelSource
 from scout.reconstruct.runner import IsolatedModelWorker, ObjectMesh
 from tasks.artifacts import ArtifactStore
-from tasks.views import load_view_input
+from tasks.views import input_digest, load_view_input
 
 MEMORY_LIMIT_ENV = "SCOUT_MODEL_MEMORY_LIMIT_MB"
 
@@ -61,23 +65,31 @@ def _close_model_processes() -> None:
 
 
 def reconstruct_cells_of_object(obj: dict, cells: list[dict], artifacts_root: str, seed: int = 0) -> list[dict]:
-    """``cells``: dicts with recon_id, model, model_version, timeout_s, ``source`` (ModelSource JSON) and ``view``
-    (a views row, or None for a view-invariant model, which gets the ground-truth mesh through its sensor)."""
+    """``cells``: dicts with recon_id, model, model_version, timeout_s, ``inputs`` (what the model reads), ``source``
+    (ModelSource JSON) and ``view`` (a views row, or None for a view-invariant model, which gets the ground-truth
+    mesh through its sensor)."""
     store = ArtifactStore(artifacts_root)
     gt = ObjectMesh(obj["mesh_uri"], obj.get("texture_uri"), obj.get("units") or "m")
     rows = []
+    runs: dict[tuple, tuple] = {}  # (model, version, input digest) -> (result, its mesh file or None)
     with tempfile.TemporaryDirectory(prefix="scout-recon-") as tmp, model_worker() as worker:
         for cell in cells:
-            payload = gt if cell["view"] is None else load_view_input(cell["view"])
-            out = Path(tmp) / f"{cell['recon_id']}.ply"
-            result = worker.run(cell["model"], payload, out, cell["timeout_s"], seed,
-                                source=ModelSource.from_json(cell["source"]))
+            view = cell["view"]
+            digest = input_digest(view, cell["inputs"]) if view is not None and cell.get("inputs") else None
+            key = (cell["model"], cell["model_version"], digest)
+            if digest is None or key not in runs:
+                out = Path(tmp) / f"{cell['recon_id']}.ply"
+                result = worker.run(cell["model"], gt if view is None else load_view_input(view), out,
+                                    cell["timeout_s"], seed, source=ModelSource.from_json(cell["source"]))
+                runs[key] = (result, out if result.status == "ok" else None)
+            result, mesh_file = runs[key]
             mesh_uri = sha = None
-            if result.status == "ok":
-                mesh_uri = store.write_bytes(("recons", obj["dataset"], obj["name"], out.name), out.read_bytes())
-                sha = file_sha256(str(out))
+            if mesh_file is not None:
+                mesh = mesh_file.read_bytes()
+                mesh_uri = store.write_bytes(("recons", obj["dataset"], obj["name"], f"{cell['recon_id']}.ply"), mesh)
+                sha = hashlib.sha256(mesh).hexdigest()
             rows.append(ReconstructionRow(
-                recon_id=cell["recon_id"], view_id=cell["view"]["view_id"] if cell["view"] else None,
+                recon_id=cell["recon_id"], view_id=view["view_id"] if view else None,
                 object_id=obj["object_id"], model=cell["model"], model_version=cell["model_version"],
                 status=result.status, error=result.error, mesh_uri=mesh_uri, mesh_sha256=sha,
                 wall_s=float(result.wall_s), peak_mem_mb=result.peak_mem_mb, peak_gpu_mem_mb=result.peak_gpu_mem_mb,
