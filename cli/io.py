@@ -30,8 +30,14 @@ def import_npz_cmd(file: Path = typer.Argument(..., help="A released SCOUT .npz 
 @export_app.command("npz")
 def export_npz_cmd(file: Path = typer.Argument(..., help="The .npz to write."),
                    dataset: str = typer.Option(..., help="Dataset."), metric: str = typer.Option("dcd", help="Metric."),
-                   extractor: Optional[str] = typer.Option(None, help="Feature extractor (default: the dataset's).")) -> None:
+                   extractor: Optional[str] = typer.Option(None, help="Feature extractor (default: the dataset's)."),
+                   categories: Optional[Path] = typer.Option(None, help="Also write the objects' categories here "
+                                                             "(the CSV `scout import npz --categories` reads).")
+                   ) -> None:
     """Write a dataset's scores and features in the released SCOUT .npz format."""
-    from warehouse.npz.io import export_npz
+    from warehouse.npz.io import export_categories, export_npz
 
-    console.print(f"wrote {export_npz(warehouse(read_only=True), file, dataset, metric, extractor)}")
+    wh = warehouse(read_only=True)
+    console.print(f"wrote {export_npz(wh, file, dataset, metric, extractor)}")
+    if categories is not None:
+        console.print(f"wrote {export_categories(wh, categories, dataset)}")

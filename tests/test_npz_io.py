@@ -10,7 +10,7 @@ from scout.metrics.registry import get_metric
 from warehouse import Warehouse
 from warehouse.matrix import available_extractors, load_training_data, resolve_extractor
 from warehouse.npz.format import MODEL_NAMES, NpzFormatError
-from warehouse.npz.io import IMPORT_METRICS, export_npz, import_npz, imported_rows
+from warehouse.npz.io import IMPORT_METRICS, export_categories, export_npz, import_npz, imported_rows
 
 TABLES = ("datasets", "objects", "views", "models", "reconstructions", "metrics", "scores", "features")
 SUFFIXES = ("_flash2", "_surround2", "_realistic")
@@ -211,9 +211,12 @@ def test_export_of_pipeline_data_and_reimport(tmp_path, data_dir):
                                    "mug_flash2", "mug_flash2", "mug_surround2"]
     assert meta[:, 2:].tolist()[:2] == [["Kitchen", "gso15", "45", "30"], ["Kitchen", "gso15", "60", "30"]]
     assert np.allclose(y[:, 1] - y[:, 0], -0.001) and np.allclose(y[0], [0.101, 0.1])
+    cats = export_categories(Warehouse(data_dir, read_only=True), tmp_path / "pipe.csv", "pipe")
+    assert cats.read_text().splitlines() == ["Model Name,Category", "bowl,Kitchen", "mug,Kitchen"]
     fresh = Warehouse(tmp_path / "fresh")
-    summary = import_npz(fresh, out, "again", "dcd")
+    summary = import_npz(fresh, out, "again", "dcd", cats)
     assert summary["models"] == ["imported.lathe", "imported.trellis"]
+    assert fresh.rows("SELECT DISTINCT category FROM objects WHERE dataset = 'again'") == [("Kitchen",)]
     back = export_npz(fresh, tmp_path / "again.npz", "again", "dcd")
     with np.load(back) as a, np.load(out) as b:
         assert all(np.array_equal(a[k], b[k]) and a[k].dtype == b[k].dtype for k in b.files)

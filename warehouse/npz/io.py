@@ -29,6 +29,7 @@ n×6: name+lighting suffix, view_id, category, protocol, elevation, azimuth (deg
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import re
@@ -330,6 +331,20 @@ def _pipeline_arrays(wh: Warehouse, dataset: str, td: ScoreMatrix) -> tuple[np.n
         metadata.append([released_name(name, lighting), v, category or "Unknown", protocol, _fmt(elevation),
                          _fmt(azimuth)])
     return td.S[order].astype(np.float64), td.X[order].astype(np.float32), np.asarray(metadata, dtype=str)
+
+
+def export_categories(wh: Warehouse, path: str | Path, dataset: str) -> Path:
+    """The dataset's valid objects and their categories as the released `Model Name,Category` CSV, which
+    `scout import npz --categories` reads (an imported file's rows otherwise get category "Unknown")."""
+    _dataset(wh, dataset)  # an unknown dataset is an error naming the known ones
+    rows = wh.rows("SELECT name, coalesce(category, 'Unknown') FROM objects WHERE dataset = ? AND valid ORDER BY name",
+                   [dataset])
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["Model Name", "Category"])
+        writer.writerows(rows)
+    return path
 
 
 def export_npz(wh: Warehouse, path: str | Path, dataset: str, metric: str, extractor: str | None = None) -> Path:
