@@ -9,7 +9,7 @@ export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export OMP_WAIT_POLICY := PASSIVE
 
-.PHONY: setup system-deps demo test bench clean
+.PHONY: setup system-deps demo test bench benchmark benchmark-results clean
 
 setup: system-deps $(STAMP)
 
@@ -38,6 +38,24 @@ test: setup
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b --quick || exit 1; done
+
+# The published benchmark (README "The benchmark"): its warehouse in $(BENCH_DATA), then the tables and the .npz
+# data under benchmarks/results/benchmark/. Hours on 2 cores; stop and rerun to resume.
+BENCH_DATA ?= scout-bench
+BENCH_ARGS ?= --builtin-objects 48 --ycb-limit 12 --seeds 50-89
+BENCH_OUT := benchmarks/results/benchmark
+
+benchmark: setup
+	$(BIN)/scout --data-dir $(BENCH_DATA) benchmark-data $(BENCH_ARGS)
+	$(MAKE) benchmark-results
+
+benchmark-results: setup
+	$(BIN)/scout --data-dir $(BENCH_DATA) tables --out $(BENCH_OUT)
+	@mkdir -p $(BENCH_OUT)/data
+	@for ds in builtin ycb-pip; do for m in dcd cd_l1 iou; do \
+	  $(BIN)/scout --data-dir $(BENCH_DATA) export npz $(BENCH_OUT)/data/$$ds-$$m.npz --dataset $$ds --metric $$m \
+	    --categories $(BENCH_OUT)/data/$$ds-categories.csv || exit 1; \
+	done; done
 
 clean:
 	rm -rf scout-data .pytest_cache
