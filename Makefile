@@ -39,14 +39,20 @@ test: setup
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b --quick || exit 1; done
 
-# The published benchmark (README "The benchmark"): its warehouse in $(BENCH_DATA), then the tables and the .npz
-# data under benchmarks/results/benchmark/. Hours on 2 cores; stop and rerun to resume.
+# The published benchmark (README "The benchmark"): its warehouse in $(BENCH_DATA) (both datasets evaluated together
+# by benchmark-data, then each apart), then the tables and the .npz data under benchmarks/results/benchmark/.
+# About 2.3 h on 2 cores; stop and rerun to resume.
 BENCH_DATA ?= scout-bench
-BENCH_ARGS ?= --builtin-objects 48 --ycb-limit 12 --seeds 50-89
+BENCH_ARGS ?= --builtin-objects 48 --ycb-limit 12
 BENCH_OUT := benchmarks/results/benchmark
 
+BENCH_SEEDS ?= 50-89
+
 benchmark: setup
-	$(BIN)/scout --data-dir $(BENCH_DATA) benchmark-data $(BENCH_ARGS)
+	$(BIN)/scout --data-dir $(BENCH_DATA) benchmark-data $(BENCH_ARGS) --seeds $(BENCH_SEEDS)
+	@for ds in builtin ycb-pip; do for m in dcd cd_l1 iou; do \
+	  $(BIN)/scout --data-dir $(BENCH_DATA) evaluate --dataset $$ds --metric $$m --seeds $(BENCH_SEEDS) || exit 1; \
+	done; done
 	$(MAKE) benchmark-results
 
 benchmark-results: setup

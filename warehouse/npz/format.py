@@ -170,12 +170,13 @@ def read_scout_npz(path: str | Path, categories_csv: str | Path | None = None) -
 
 
 def write_scout_npz(path: str | Path, data: ScoutNpz) -> None:
-    """Write `data` in the released format (plus `model_names`) atomically: temp file, fsync, rename."""
+    """Write `data` in the released format (plus `model_names`), zip-compressed (np.load reads either), atomically:
+    temp file, fsync, rename."""
     path = Path(path)
     checked = ScoutNpz.from_arrays(data.y, data.embeddings, data.metadata, data.model_names, source=str(path))
     if not path.parent.is_dir():
         raise MissingResourceError(f"directory {path.parent} does not exist; create it before writing {path.name}")
     buffer = io.BytesIO()
-    np.savez(buffer, y_all=checked.y, all_embeddings=checked.embeddings, all_metadata=checked.metadata,
-             model_names=np.asarray(checked.model_names))
+    np.savez_compressed(buffer, y_all=checked.y, all_embeddings=checked.embeddings, all_metadata=checked.metadata,
+                        model_names=np.asarray(checked.model_names))
     write_bytes_atomic(path, buffer.getvalue())
