@@ -1,12 +1,15 @@
 """Released SCOUT .npz <-> warehouse: exact round trip, training matrix, idempotence, all-or-nothing on bad input,
 and imported versions never hiding the pipeline's."""
 
+import json
+
 import numpy as np
 import pytest
 
 from scout.errors import InvalidInputError
 from scout.ids import object_id, recon_id, view_id
 from scout.metrics.registry import get_metric
+from scout.reconstruct.registry import get_model
 from warehouse import Warehouse
 from warehouse.matrix import available_extractors, load_training_data, resolve_extractor
 from warehouse.npz.format import MODEL_NAMES, NpzFormatError
@@ -217,6 +220,10 @@ def test_export_of_pipeline_data_and_reimport(tmp_path, data_dir):
     summary = import_npz(fresh, out, "again", "dcd", cats)
     assert summary["models"] == ["imported.lathe", "imported.trellis"]
     assert fresh.rows("SELECT DISTINCT category FROM objects WHERE dataset = 'again'") == [("Kitchen",)]
+    # lathe is a model of scout's pool: its declared costs come along, so the deferral families can be built
+    costs = dict(fresh.rows("SELECT model, declared_costs FROM models WHERE model LIKE 'imported.%'"))
+    assert json.loads(costs["imported.lathe"]) == dict(get_model("lathe").spec.declared_costs)
+    assert costs["imported.trellis"] is None
     back = export_npz(fresh, tmp_path / "again.npz", "again", "dcd")
     with np.load(back) as a, np.load(out) as b:
         assert all(np.array_equal(a[k], b[k]) and a[k].dtype == b[k].dtype for k in b.files)

@@ -8,7 +8,8 @@ Import validates everything first, then writes dataset NAME (source "npz") in on
   suffix); its view_id hashes (object, lighting, k), k = the row's rank among its object's rows of that lighting;
 - models `imported.hunyuan3d-2`, `imported.instantmesh`, `imported.trellis`, `imported.triposr` (version
   "release", the paper's declared latency_s and gpu_memory_gb; a scout-written file's own model names get
-  the same prefix), one ok reconstruction without a mesh and one score per (row, model);
+  the same prefix, and the declared costs and inputs of the pool's model of that name), one ok
+  reconstruction without a mesh and one score per (row, model);
 - the metric under version "release", and features under extractor `imported:NAME`, version = a sha256
   prefix of the embeddings.
 Each object's `source_meta` keeps its rows' positions in the file (`npz_rows`, with `npz_views` beside
@@ -45,6 +46,7 @@ from scout.catalog.validate import fold_name
 from scout.errors import InvalidInputError, MissingResourceError
 from scout.ids import check_safe_name, file_sha256, object_id, recon_id, stable_hash
 from scout.metrics.registry import BUILTIN_METRICS, get_metric
+from scout.reconstruct.registry import list_models
 from scout.routing.evaluation.splits import split_lighting
 from warehouse.connect import Warehouse
 from warehouse.matrix import ScoreMatrix, dataset_extractor, load_training_data
@@ -218,11 +220,15 @@ def _import_rows(name: str, data: ScoutNpz, metric: str, models: list[str], cate
             scores.append({"recon_id": rid, "metric": metric, "metric_version": RELEASE,
                            "value": float(data.y[i, j]), "failed": False})
     model_rows = []
+    pool = {spec.name: spec for spec in list_models()}  # a scout-written file names models of scout's pool
     for raw, model in zip(data.model_names, models):
-        costs = ({"latency_s": RELEASE_MODELS[raw][1], "gpu_memory_gb": RELEASE_MODELS[raw][2]}
-                 if raw in RELEASE_MODELS else None)
+        costs, inputs = None, ["rgb"]
+        if raw in RELEASE_MODELS:
+            costs = {"latency_s": RELEASE_MODELS[raw][1], "gpu_memory_gb": RELEASE_MODELS[raw][2]}
+        elif raw in pool:  # its declared costs, so the deferral families have a cost per column
+            costs, inputs = dict(pool[raw].declared_costs), list(pool[raw].inputs)
         model_rows.append({"model": model, "model_version": RELEASE, "kind": "viewpoint_dependent",
-                           "inputs": ["rgb"], "declared_costs": costs})
+                           "inputs": inputs, "declared_costs": costs})
     spec = get_metric(metric)
     metric_row = {"metric": metric, "metric_version": RELEASE, "direction": spec.direction,
                   "worst_value": float(spec.worst_value), "registered_at": RELEASE_REGISTERED_AT,
