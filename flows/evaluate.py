@@ -20,6 +20,7 @@ from tasks.evaluate import evaluate_seed_task, write_eval_data_task
 from warehouse import Warehouse
 from warehouse.costs import family_costs, model_costs
 from warehouse.matrix import ScoreMatrix, load_training_data, resolve_extractor
+from warehouse.npz.io import RELEASE_MODELS
 from warehouse.plan import plan_missing_evaluations
 
 ALL_ROUTERS = [name for name in ROUTERS if name != "always"]  # 'always' needs a model: always:<model>
@@ -32,9 +33,11 @@ PAPER_SCANNER_LATENCY_S = 289.0  # the paper's laser scanner option (REFERENCE Â
 
 
 def pool_family_costs(wh: Warehouse, models: list[str], kinds: list[str], scanner_added: bool) -> dict:
-    """Deferral-family cost vectors for this pool: the paper's for the imported paper models, else the
-    measured costs (plus the paper's scanner latency when a fixed scanner column is appended)."""
-    if all(m.startswith("imported.") for m in models):
+    """Deferral-family cost vectors for this pool: the paper's for the imported paper models, else the declared and
+    measured costs (plus the paper's scanner latency when a fixed scanner column is appended); a scout-written
+    file's imported models carry their pool model's declared costs (warehouse/npz/io.py)."""
+    paper = {f"imported.{name}" for name, _, _ in RELEASE_MODELS.values()}
+    if all(m in paper for m in models):
         return {}
     costs = family_costs(model_costs(wh, models), models, kinds)
     if scanner_added and costs:

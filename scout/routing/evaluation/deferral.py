@@ -241,7 +241,10 @@ def nondecreasing_hull(cost: np.ndarray, utility: np.ndarray) -> Frontier:
 
 
 def aiq_routerbench(cost: np.ndarray, utility: np.ndarray, max_cost: float) -> float:
-    """RouterBench's AIQ: hull extended flat to the common `max_cost`, trapezoid area / max_cost (c_min as 0)."""
+    """RouterBench's AIQ: hull extended flat to the common `max_cost`, trapezoid area / max_cost (c_min as 0);
+    NaN (undefined) when every cost is 0, as a family of zero-cost models (all-CPU, 0 GB of GPU memory) has."""
+    if max_cost <= 0:
+        return float("nan")
     hull = nondecreasing_hull(cost, utility)
     x = np.append(hull.cost, max_cost)
     y = np.append(hull.utility, hull.utility[-1])
