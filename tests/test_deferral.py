@@ -134,3 +134,9 @@ def test_utility_bounds_with_perfect_scanner_is_zero_max():
     assert hi == 0.0 and lo == pytest.approx(u[:, :4].min(axis=1).mean())
     lo_m, hi_m = utility_bounds(u, KINDS5, paper_family("memory", KINDS5))
     assert lo_m == lo and hi_m == pytest.approx(u[:, :4].max(axis=1).mean())
+
+
+def test_aiq_of_a_zero_cost_family_is_undefined_not_an_error():
+    from scout.routing.evaluation.deferral import aiq_routerbench
+
+    assert np.isnan(aiq_routerbench(np.zeros(3), np.array([0.2, 0.5, 0.5]), 0.0))
