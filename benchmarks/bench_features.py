@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from cli.options import parse_seeds
 from scout.features.handcrafted import BLOCKS, DIM
 from scout.routing.evaluation.protocol import evaluate_seed
 from scout.routing.evaluation.synthetic import synthetic_scores
@@ -80,11 +81,6 @@ def synthetic_data() -> dict:
     d = synthetic_scores(n_objects=24, views=6, n_categories=4, d=DIM, seed=0)
     return {"X": d.X, "S": d.S, "objects": d.objects, "categories": d.categories, "kinds": list(d.kinds),
             "higher_is_better": False, "scanner": None, "label": "synthetic 24 objects x 6 views (mechanics only)"}
-
-
-def parse_seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
 
 
 def main() -> None:

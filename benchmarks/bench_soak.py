@@ -84,13 +84,18 @@ def sample_memory(cli: psutil.Process, every_s: float, samples: list, stop: thre
             samples.append((time.monotonic() - start, pid, rss / 2**20))
 
 
+def progress_event(line: str, start: float, events: list) -> None:
+    """Append (seconds, stage, done, total) when ``line`` is a stage's progress line."""
+    match = PROGRESS.match(line)
+    if match:
+        events.append((time.monotonic() - start, match[1], int(match[2]), int(match[3])))
+
+
 def read_progress(stream, start: float, events: list, log) -> None:
-    """Append (seconds, stage, done, total) for each progress line; copy every line to ``log``."""
+    """progress_event for each line of ``stream``; copy every line to ``log``."""
     for line in stream:
         log.write(line)
-        match = PROGRESS.match(line)
-        if match:
-            events.append((time.monotonic() - start, match[1], int(match[2]), int(match[3])))
+        progress_event(line, start, events)
 
 
 def follow_log(path: Path, start: float, events: list, pid: int) -> None:
@@ -100,9 +105,7 @@ def follow_log(path: Path, start: float, events: list, pid: int) -> None:
         while True:
             line = stream.readline()
             if line:
-                match = PROGRESS.match(line)
-                if match:
-                    events.append((time.monotonic() - start, match[1], int(match[2]), int(match[3])))
+                progress_event(line, start, events)
             elif not psutil.pid_exists(pid):
                 return
             else:

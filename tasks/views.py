@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from scout.reconstruct.contract import ViewInput
@@ -28,8 +30,6 @@ def input_digest(view: dict, inputs: list[str] | tuple[str, ...]) -> str | None:
     views it cannot tell apart (the same viewpoint under another lighting, for a model that never reads the RGB)
     have the same digest; None when an input is not one this function knows, or its file is missing (the model
     may then fall back on another input, so nothing is shared)."""
-    import hashlib
-
     h = hashlib.sha256()
     for name in sorted(inputs):
         if name in INPUT_FILES:
