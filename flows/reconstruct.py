@@ -18,7 +18,7 @@ from flows.pool import model_rows, select_models, source_json
 from scout.errors import InvalidInputError
 from scout.ids import recon_id
 from scout.reconstruct.contract import ModelKind, ModelSpec
-from tasks.reconstruct import reconstruct_object_cells
+from tasks.reconstruct import close_model_processes, reconstruct_object_cells
 from warehouse import Warehouse
 from warehouse.lookups import object_views, valid_objects
 from warehouse.plan import plan_missing_reconstructions
@@ -63,14 +63,29 @@ def batches(cells: list[dict]) -> list[tuple[str, dict, list[dict]]]:
     return [(oid, dict(res), group) for (oid, res), group in grouped.items()]
 
 
-def connected_worker_resources() -> list[dict[str, float]] | None:
-    """The resources each worker of this flow's Dask cluster offers, or None when the flow runs without Dask."""
+def dask_client():
+    """This flow's Dask client, or None when the flow runs without Dask."""
     from prefect.context import get_run_context
 
     client = getattr(getattr(get_run_context(), "task_runner", None), "client", None)
-    if client is None or not hasattr(client, "scheduler_info"):
+    return client if client is not None and hasattr(client, "scheduler_info") else None
+
+
+def connected_worker_resources() -> list[dict[str, float]] | None:
+    """The resources each worker of this flow's Dask cluster offers, or None when the flow runs without Dask."""
+    client = dask_client()
+    if client is None:
         return None
     return [dict(info.get("resources") or {}) for info in client.scheduler_info(n_workers=-1)["workers"].values()]
+
+
+def release_model_processes() -> int:
+    """Close the idle model processes on every worker (or in this process without Dask) once the stage is done:
+    each keeps its models' memory (~0.9 GB after a pool run) through the stages that follow. Returns the count."""
+    client = dask_client()
+    if client is None:
+        return close_model_processes()
+    return sum(client.run(close_model_processes).values())
 
 
 def unplaceable(cells: list[dict], offered: list[dict[str, float]]) -> dict[tuple, list[str]]:
@@ -134,6 +149,8 @@ def reconstruct_flow(data_dir: str, models: list[str] | None = None, dataset: st
         return wh.insert("reconstructions", rows, on_conflict="update" if retry_failed else "nothing")
 
     changed, failures = drain(futures, labels, store, "reconstruct", units)
+    released = release_model_processes()
     failed = failed_rows + len(cells) - returned  # failed rows, and the cells of batches that raised
     return {"stage": "reconstruct", "computed": changed, "failed": failed, "failures": failures,
-            "cells_failed": failed_rows, "skipped": skipped, "seconds": round(time.perf_counter() - start, 2)}
+            "cells_failed": failed_rows, "skipped": skipped, "model_processes_closed": released,
+            "seconds": round(time.perf_counter() - start, 2)}

@@ -58,10 +58,16 @@ def model_worker() -> Iterator[IsolatedModelWorker]:
 
 
 @atexit.register
-def _close_model_processes() -> None:
+def close_model_processes() -> int:
+    """End this worker process's idle model processes (those between batches): the reconstruct flow calls it on
+    every worker when its stage ends, so a later stage does not share the worker's memory with them. Returns how
+    many were closed; a batch still running keeps its own."""
+    closed = 0
     with _lock:
         while _idle:
             _idle.pop().close()
+            closed += 1
+    return closed
 
 
 def reconstruct_cells_of_object(obj: dict, cells: list[dict], artifacts_root: str, seed: int = 0) -> list[dict]:

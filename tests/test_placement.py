@@ -80,6 +80,22 @@ def test_a_resource_bound_model_runs_only_on_the_worker_offering_it(cluster, war
     assert all(status == "ok" for _, status, _ in rows), rows
     assert gpu_log.read_text().split() == ["fakegpu", "fakegpu"]  # one cell per view, both on the FAKEGPU worker
     assert len(cpu_log.read_text().split()) == 2
+    # the stage ends the workers' model processes, so the stages after it get the workers' memory back
+    assert summary["model_processes_closed"] >= 1
+    assert model_processes(cluster.address) == {}
+
+
+def model_processes(address: str) -> dict[str, int]:
+    """Worker address -> how many model processes (`scout.reconstruct.serve`) it has, where it has any."""
+    from distributed import Client
+
+    def count() -> int:
+        import psutil
+
+        return sum("scout.reconstruct.serve" in " ".join(p.cmdline()) for p in psutil.Process().children())
+
+    with Client(address, timeout=30) as client:
+        return {w: n for w, n in client.run(count).items() if n}
 
 
 def test_a_resource_no_worker_offers_is_said_at_plan_time(cluster, warehouse, tmp_path, caplog):
