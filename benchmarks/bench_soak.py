@@ -16,6 +16,8 @@ same memory samples and cells per minute (the log followed as it grows), until t
 from __future__ import annotations
 
 import argparse
+import bisect
+import csv
 import os
 import re
 import statistics
@@ -123,16 +125,30 @@ def rates(events: list, window_s: float) -> list[tuple[float, str, float]]:
     return out
 
 
-def memory_trend(samples: list) -> dict[int, tuple[float, float, float]]:
-    """Per worker: (peak MB in the first third of its samples, in the last third, overall peak)."""
-    by_worker = defaultdict(list)
-    for _, pid, mb in samples:
-        by_worker[pid].append(mb)
+def memory_trend(samples: list, events: list) -> dict[tuple[str, int], tuple[float, float, float]]:
+    """Per (stage, worker): peak MB in the first third of its samples, in the last third, and overall. A stage is
+    judged on its own: reconstruct holds model processes, score does not, so one trend over both says nothing."""
+    stages = sorted((t, stage) for t, stage, _, _ in events)
+    series = defaultdict(list)
+    for t, pid, mb in samples:
+        i = bisect.bisect_right(stages, (t, "\uffff")) - 1
+        series[(stages[i][1] if i >= 0 else "start", pid)].append(mb)
     out = {}
-    for pid, series in by_worker.items():
-        third = max(1, len(series) // 3)
-        out[pid] = (max(series[:third]), max(series[-third:]), max(series))
+    for key, values in series.items():
+        third = max(1, len(values) // 3)
+        out[key] = (max(values[:third]), max(values[-third:]), max(values))
     return out
+
+
+def save_samples(path: Path, events: list, samples: list) -> None:
+    """Every memory sample and progress event as CSV (kind, t_s, worker pid or stage, MB or cells done), so a
+    plateau can be told from a slow leak afterwards."""
+    with open(path, "w", newline="") as out:
+        writer = csv.writer(out)
+        writer.writerow(["kind", "t_s", "worker_or_stage", "value"])
+        writer.writerows(("memory_mb", round(t, 1), pid, round(mb, 1)) for t, pid, mb in samples)
+        writer.writerows(("cells_done", round(t, 1), stage, done) for t, stage, done, _ in events)
+    print(f"samples written to {path}")
 
 
 def print_figures(events: list, samples: list, window_s: float, sample_s: float) -> None:
@@ -145,13 +161,15 @@ def print_figures(events: list, samples: list, window_s: float, sample_s: float)
         per_stage[stage].append(rate)
     print("median cells/min per stage: " + ", ".join(f"{s} {statistics.median(r):.1f}" for s, r in per_stage.items()))
 
-    print(f"\npeak memory per worker (worker + its model processes), {len(samples)} samples every {sample_s} s:")
-    print(f"{'worker pid':>10s} {'first third MB':>15s} {'last third MB':>14s} {'peak MB':>8s} {'last/first':>10s}")
-    for pid, (first, last, peak) in sorted(memory_trend(samples).items()):
-        print(f"{pid:>10d} {first:15.0f} {last:14.0f} {peak:8.0f} {last / first:10.2f}")
+    print(f"\npeak memory per stage and worker (worker + its model processes), {len(samples)} samples every "
+          f"{sample_s} s:")
+    print(f"{'stage':12s} {'worker pid':>10s} {'first third MB':>15s} {'last third MB':>14s} {'peak MB':>8s} "
+          f"{'last/first':>10s}")
+    for (stage, pid), (first, last, peak) in memory_trend(samples, events).items():  # in order of time
+        print(f"{stage:12s} {pid:>10d} {first:15.0f} {last:14.0f} {peak:8.0f} {last / first:10.2f}")
 
 
-def attach(pid: int, log: Path, sample_s: float, window_s: float) -> None:
+def attach(pid: int, log: Path, sample_s: float, window_s: float, samples_out: Path | None) -> None:
     """Watch the running CLI ``pid`` (its output going to ``log``) until it ends, then print the figures."""
     cli = psutil.Process(pid)
     print(f"soak (attached): {' '.join(cli.cmdline()[1:])}\nload average before {os.getloadavg()[0]:.1f} "
@@ -164,6 +182,8 @@ def attach(pid: int, log: Path, sample_s: float, window_s: float) -> None:
     sampler.join(timeout=30)
     print(f"watched {time.monotonic() - start:.0f} s")
     print_figures(events, samples, window_s, sample_s)
+    if samples_out is not None:
+        save_samples(samples_out, events, samples)
 
 
 def main(argv: list[str]) -> None:
@@ -179,11 +199,12 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--quick", action="store_true", help="6 objects, 2 viewpoints, 3 fast models, 2 metrics")
     parser.add_argument("--attach", type=int, metavar="PID", help="watch this running scout command instead")
     parser.add_argument("--log", type=Path, help="with --attach: the file its output goes to")
+    parser.add_argument("--samples-out", type=Path, help="write every memory sample and progress event here (CSV)")
     args = parser.parse_args(argv)
     if args.attach is not None:
         if args.log is None:
             parser.error("--attach needs --log FILE (where that command's output goes)")
-        return attach(args.attach, args.log, args.sample_s, args.window_s)
+        return attach(args.attach, args.log, args.sample_s, args.window_s, args.samples_out)
     if args.quick:
         args.window_s, args.sample_s = min(args.window_s, 20.0), min(args.sample_s, 2.0)
     from scout.render.camera import protocol_views
@@ -222,6 +243,8 @@ def main(argv: list[str]) -> None:
         print(f"pipeline exited with {proc.returncode}")
 
     print_figures(events, samples, args.window_s, args.sample_s)
+    if args.samples_out is not None:
+        save_samples(args.samples_out, events, samples)
 
     wh = Warehouse(data_dir, read_only=True)
     found = dict(zip(expected, wh.rows("SELECT " + ", ".join(f"(SELECT count(*) FROM {t})" for t in expected))[0]))
