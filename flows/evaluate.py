@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
 from prefect import flow
 
 from flows.checks import (check_dataset, check_evaluation_options, check_evaluation_split, check_routers,
@@ -13,6 +14,7 @@ from flows.collect import collect
 from schemas.rows import EvaluationRunRow
 from scout.errors import InvalidInputError
 from scout.ids import stable_hash
+from scout.routing.evaluation.deferral import lambda_max
 from scout.routing.evaluation.splits import CrossDatasetSplit
 from scout.routing.registry import ROUTERS
 from scout.routing.runtime.artifact import data_fingerprint
@@ -106,6 +108,8 @@ def evaluate_flow(data_dir: str, metric: str, dataset: str | None = None, router
     options = {"metric": metric, "profile": profile, "split": split_option, "scanner": scanner,
                "subspaces": subspaces or ALL_SUBSPACES, "families": ALL_FAMILIES if families is None else families,
                "costs": costs or None}
+    if costs:  # the λ grid's end per family is part of the run (it follows the pool's own costs: lambda_max)
+        options["lambda_max"] = {name: lambda_max(name, np.asarray(vector)) for name, vector in costs.items()}
     run_id = "eval_" + stable_hash(label if isinstance(split_option, dict) else dataset, metric, ext_name, ext_version,
                                    fingerprint, sorted(routers), seeds, options)
     uri = write_eval_data_task(data, fingerprint, str(wh.artifacts_dir))  # in this process: the data are here

@@ -45,6 +45,26 @@ def test_paper_family_sweep_equals_brute_force(name):
     assert len(np.unique(got.router_cost)) > 50  # the sweep really moves along the cost axis
 
 
+def test_the_paper_vectors_keep_the_papers_grids_and_a_pools_own_costs_get_a_grid_that_spans_them():
+    for name, end in (("latency", 0.3), ("memory", 0.25), ("latency_memory", 0.025)):
+        assert paper_family(name, KINDS5).lambdas[-1] == end
+    u, u_hat = _data(200, 0)
+    ram = [0.66, 0.70, 0.67, 0.69]  # GB: CPU models' measured RAM, a span of 0.04 GB
+    sweep = sweep_family(u, u_hat, paper_family("memory", KINDS5, ram))
+    assert sweep.router_cost[0] > min(ram) and sweep.router_cost[-1] == min(ram)  # from best to the cheapest
+    assert len(np.unique(sweep.router_cost)) > 20
+    # the same costs in MB: the same curve on a scaled cost axis, so the same AIQ in all three forms
+    curves = []
+    for scale in (1.0, 1000.0):
+        fam = paper_family("memory", KINDS5, [c * scale for c in ram])
+        lo, hi = utility_bounds(u, KINDS5, fam)
+        curves.append(deferral_curve("memory", sweep_family(u, u_hat, fam), lo, hi))
+    gb, mb = curves
+    np.testing.assert_allclose(mb.cost, gb.cost * 1000.0, rtol=1e-12)
+    for aiq in ("aiq", "aiq_trapezoid", "aiq_routerbench"):
+        assert getattr(mb, aiq) == pytest.approx(getattr(gb, aiq), abs=1e-9)
+
+
 def test_sweep_ties_and_parallel_near_equal_lines():
     rng = np.random.default_rng(1)
     u = rng.integers(-5, 1, size=(300, 5)).astype(float)

@@ -28,6 +28,7 @@ LATENCY = np.array([30.0, 10.0, 10.0, 0.5, 289.0])  # s: Hunyuan3D, InstantMesh,
 MEMORY = np.array([6.0, 24.0, 16.0, 6.0])  # GB, the four image-to-3D models
 LATENCY_MEMORY = LATENCY[:-1] * MEMORY  # GB·s: [180, 240, 160, 3]
 FAMILIES = ("latency", "memory", "latency_memory")
+_PAPER_COSTS = {"latency": LATENCY, "memory": MEMORY, "latency_memory": LATENCY_MEMORY}
 _LAMBDA_MAX = {"latency": 0.3, "memory": 0.25, "latency_memory": 0.025}
 _N_LAMBDAS = 10_000
 _EPS = np.finfo(np.float64).eps
@@ -63,7 +64,8 @@ class Frontier:
 
 
 def paper_family(name: str, kinds: Sequence[object], costs: Sequence[float] | None = None) -> CostFamily:
-    """The paper's family `name`: latency covers dependent + view-invariant columns, memory ones dependent only."""
+    """The paper's family `name`: latency covers dependent + view-invariant columns, memory ones dependent only;
+    `costs` (a pool's own vector) replaces the paper's, and the λ grid is scaled to it (lambda_max)."""
     if name not in FAMILIES:
         raise InvalidInputError(f"unknown cost family {name!r}; use one of {FAMILIES}")
     dep, inv = dependent_columns(kinds), invariant_columns(kinds)
@@ -71,13 +73,22 @@ def paper_family(name: str, kinds: Sequence[object], costs: Sequence[float] | No
     if name == "latency" and not inv:
         raise InvalidInputError("the latency family includes the scanner (289 s); pass scanner='perfect' or a "
                                 "scanner score, or give costs for a family without it")
-    default = {"latency": LATENCY, "memory": MEMORY, "latency_memory": LATENCY_MEMORY}[name]
-    vector = np.asarray(default if costs is None else costs, dtype=np.float64)
+    vector = np.asarray(_PAPER_COSTS[name] if costs is None else costs, dtype=np.float64)
     if vector.shape != (len(columns),) or not np.isfinite(vector).all():
         raise InvalidInputError(f"family {name!r} needs {len(columns)} finite costs (columns {list(columns)}), "
                                 f"got {vector.tolist()}; pass costs={{{name!r}: [...]}} for this model pool")
-    lambdas = np.linspace(0, _LAMBDA_MAX[name], _N_LAMBDAS)
-    return CostFamily(name, vector, tuple(columns), lambdas)
+    return CostFamily(name, vector, tuple(columns), np.linspace(0, lambda_max(name, vector), _N_LAMBDAS))
+
+
+def lambda_max(name: str, costs: np.ndarray) -> float:
+    """The end of family `name`'s λ grid for these costs: the paper's, scaled by the paper's cost span over this
+    vector's, so λ·(c_max − c_min) ends where the paper's does. The paper's grids fit its vectors (seconds, GB);
+    on a pool whose costs span 0.04 GB (CPU models' measured RAM) the same grid never reaches a cheaper model and
+    the curve is a single point, and AIQ would change with the units the costs are given in."""
+    span = float(np.ptp(costs)) if len(costs) else 0.0
+    if span <= 0:  # all costs equal: no trade-off to sweep; the paper's grid (AIQ is undefined there anyway)
+        return _LAMBDA_MAX[name]
+    return _LAMBDA_MAX[name] * float(np.ptp(_PAPER_COSTS[name])) / span
 
 
 def _float_choice(u_hat: np.ndarray, costs: np.ndarray, lambdas: np.ndarray) -> np.ndarray:
