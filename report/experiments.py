@@ -11,6 +11,7 @@ from pathlib import Path
 from report.experiment_tables import PAPER, ResultFigure, ResultTable, analysis_figures, analysis_tables
 from report.html import Section, caption, esc, figure, fmt, note, table
 from report.jobs import FigureJob, as_dict
+from report.markdown import markdown_table
 from scout.atomic import write_bytes_atomic
 from warehouse import Warehouse
 from warehouse.experiments import experiment_rows, experiment_run_rows
@@ -70,10 +71,9 @@ def describe(runs: Sequence[ExperimentRun], seeds: Sequence[int]) -> list[str]:
     return lines
 
 
-def markdown_table(result: ResultTable) -> str:
-    head = "| " + " | ".join(result.headers) + " |\n|" + "---|" * len(result.headers) + "\n"
-    return f"**{result.title}**\n\n" + head + "".join(
-        "| " + " | ".join(fmt(v).replace("|", "\\|") for v in row) + " |\n" for row in result.rows)
+def result_markdown(result: ResultTable) -> str:
+    rows = [[fmt(v) for v in row] for row in result.rows]
+    return f"**{result.title}**\n\n" + markdown_table(result.headers, rows) + "\n"
 
 
 def _runs(rows: list[dict]) -> list[ExperimentRun]:
@@ -117,7 +117,7 @@ def write_results(wh: Warehouse, run_ids: Sequence[str], root: Path, seeds: Sequ
         rows = [r for run in runs for r in experiment_rows(wh, run.run_id, analysis, run.metric, seeds)]
         used = sorted({r["seed"] for r in rows})
         text = f"# {analysis.replace('_', ' ')}: {name}\n\n" + "".join(f"{line}\n\n" for line in describe(runs, used))
-        text += "\n".join(markdown_table(t) for t in analysis_tables(analysis, rows, runs[0].convention))
+        text += "\n".join(result_markdown(t) for t in analysis_tables(analysis, rows, runs[0].convention))
         if not rows:
             text += "No rows for these seeds yet.\n"
         for fig in analysis_figures(analysis, rows, name, runs[0].convention):

@@ -12,6 +12,7 @@ import numpy as np
 
 from report.html import Section, caption, esc, figure, note, table
 from report.jobs import FigureJob, as_dict
+from report.markdown import markdown_table
 from warehouse.grasp_queries import choices, grasp_cells, latest_experiment, pick_cells
 from warehouse.report_queries import ReportQueries
 
@@ -85,9 +86,7 @@ def pick_table(picks: list[tuple], picked: list[tuple], models: list[str]) -> Ta
 
 
 def markdown(t: Table) -> str:
-    headers, rows = t
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+    return markdown_table(*t)
 
 
 def results_markdown(title: str, main: Table, experiment_id: str, params: dict,

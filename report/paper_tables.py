@@ -18,7 +18,7 @@ import pandas as pd
 from report.charts import write_policy_figure
 from report.deferral import aiq_table
 from report.experiments import slug
-from report.grasp import markdown  # the report's Markdown table of (headers, rows)
+from report.markdown import markdown_table
 from report.policy import run_policy, which_model_when
 from report.regret import SE_CONVENTION, regret_table
 from report.runs import BASELINE_ROUTER, ORACLE_ROUTER, SUBSPACES, EvaluationRun, evaluation_runs
@@ -80,7 +80,7 @@ def regret_markdown(db: ReportQueries, run: EvaluationRun) -> str | None:
             [_p(paired_p(per_seed.get(sub, {}), label, lower_is_better=True)) for sub in subs]
         rows.append([label, *[_cell(c) for c in row], *pvals])
     seeds = db.seed_count(run.run_id)
-    return (markdown((headers, rows)) + f"\n\nMean regret over {seeds} seeds divided by the input-agnostic router's "
+    return (markdown_table(headers, rows) + f"\n\nMean regret over {seeds} seeds divided by the input-agnostic router's "
             f"({BASELINE_ROUTER}) mean regret, ± standard error ({SE_CONVENTION} convention: std ddof 0 / √n) over the "
             f"same mean; lower is better. p: one-sided paired t-test over seeds that {PRIMARY}'s regret is lower "
             "(scipy ttest_rel). MP-<model>: always choose that model.")
@@ -99,7 +99,7 @@ def aiq_markdown(db: ReportQueries, run: EvaluationRun) -> str | None:
         pvals = ["–"] * len(families) if label in (PRIMARY, ORACLE_ROUTER, "Zero router") else \
             [_p(paired_p(per_seed.get(f, {}), label, lower_is_better=False)) for f in families]
         rows.append([label, *[_cell(c) for c in row], *pvals])
-    return (markdown((headers, rows)) + "\n\nArea under the deferral curve (AIQ) per cost family, mean ± std/√n over "
+    return (markdown_table(headers, rows) + "\n\nArea under the deferral curve (AIQ) per cost family, mean ± std/√n over "
             f"seeds; higher is better. p: one-sided paired t-test that {PRIMARY}'s AIQ is higher. Zero router: the "
             "curve of the model choices that ignore the input.")
 
@@ -123,11 +123,11 @@ def policy_markdown(db: ReportQueries, run: EvaluationRun, figures: Path, prefix
     for freq, grouping in ((policy.by_category, "category"), (policy.by_elevation, "elevation")):
         name = f"{prefix}_policy_{grouping}.png"
         write_policy_figure(freq, policy.router, f"by {grouping}", figures / name)
-        parts.append(markdown(([grouping, "test views × seeds", f"{policy.router} chooses most",
-                                "truly best most often"], _policy_rows(freq)))
+        parts.append(markdown_table([grouping, "test views × seeds", f"{policy.router} chooses most",
+                                     "truly best most often"], _policy_rows(freq))
                      + f"\n\n![{policy.router} policy by {grouping}]({figures.name}/{name})")
-    parts.append(markdown((["router", "test views × seeds", "chose the truly best model", "most chosen"],
-                           [[r, str(n), f"{share:.1%}", top] for r, n, share, top in policy.agreement()])))
+    parts.append(markdown_table(["router", "test views × seeds", "chose the truly best model", "most chosen"],
+                                [[r, str(n), f"{share:.1%}", top] for r, n, share, top in policy.agreement()]))
     parts.append(which_model_when(policy.router, policy.by_category, policy.by_elevation))
     return "\n\n".join(parts)
 
@@ -142,8 +142,8 @@ def write_paper_tables(data_dir: Path, out_dir: Path, run_id: str | None = None)
         runs = evaluation_runs(db, run_id)
         index = ["# Benchmark results", "", "Written by `scout tables` from the warehouse below: one file per dataset "
                  "and metric.", "",
-                 markdown((["dataset", "source", "objects", "invalid", "views", "reconstructions", "failed", "scores",
-                            "features"], [[str(v) for v in row] for row in db.stage_rows()])), ""]
+                 markdown_table(["dataset", "source", "objects", "invalid", "views", "reconstructions", "failed",
+                                 "scores", "features"], [[str(v) for v in row] for row in db.stage_rows()]), ""]
         for run in runs:
             prefix = slug(f"{run.dataset}-{run.metric}")
             seeds = db.seed_count(run.run_id)
