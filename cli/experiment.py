@@ -16,7 +16,7 @@ from typing import Annotated, Any, List, Optional
 import typer
 
 from cli.context import State, console, warehouse
-from cli.options import DaskAddress, Workers, parse_seeds, split_list
+from cli.options import DaskAddress, DatasetExtractor, Workers, parse_seeds, split_list
 
 app = typer.Typer()
 experiment_app = typer.Typer(help="The paper's appendix analyses on any warehouse (tables and figures under "
@@ -37,8 +37,6 @@ SetOption = Annotated[Optional[List[str]], typer.Option(
 Scanner = Annotated[Optional[str], typer.Option(
     help="View-invariant option: measured, ridge, knn, mean, perfect, a raw score, or none (default: perfect "
          "without measured scanners, else the data as they are).")]
-ExtractorOpt = Annotated[Optional[str], typer.Option(
-    "--extractor", help="Feature extractor (default: the dataset's own when it has one, else handcrafted).")]
 SplitOpt = Annotated[str, typer.Option(help="reference (the release's split) or scout.")]
 Out = Annotated[Optional[Path], typer.Option(
     help="Results folder (default: <data-dir>/results/experiments); each analysis writes into <out>/<analysis>/.")]
@@ -185,7 +183,7 @@ def _print_summary(summary: dict) -> None:
 def proxy_ablation(
     metrics: Metrics = "dcd", seeds: Seeds = None, dataset: DatasetOpt = None, train_datasets: TrainDatasets = None,
     test_dataset: TestDataset = None, profile: Profile = None, sets: SetOption = None, scanner: Scanner = None,
-    extractor: ExtractorOpt = None, split: SplitOpt = "reference", out: Out = None,
+    extractor: DatasetExtractor = None, split: SplitOpt = "reference", out: Out = None,
     dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """SCOUT's weighted partition-function proxy against the true z, equal weights and one-hot: regret on C per
@@ -206,7 +204,7 @@ def scalability(
     routers: str = typer.Option("scout,scout-nodc,zooter", help="Comma-separated routers (decoupled ones are "
                                                                 "trained once, coupled ones per K)."),
     scanner_scores: str = typer.Option("graded", help="graded (i/K, the reference's) or perfect (all K perfect)."),
-    profile: Profile = None, sets: SetOption = None, extractor: ExtractorOpt = None, split: SplitOpt = "reference",
+    profile: Profile = None, sets: SetOption = None, extractor: DatasetExtractor = None, split: SplitOpt = "reference",
     out: Out = None, dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """Regret over the viewpoint-dependent models as 0 … K view-invariant configurations are added: SCOUT without
@@ -228,7 +226,7 @@ def sweep(
     subspace: Optional[str] = typer.Option(None, help="c0, c or c_dep (default: the paper sweep's, else c0)."),
     metrics: Metrics = "dcd", seeds: Seeds = None, dataset: DatasetOpt = None, train_datasets: TrainDatasets = None,
     test_dataset: TestDataset = None, profile: Profile = None, sets: SetOption = None, scanner: Scanner = None,
-    extractor: ExtractorOpt = None, split: SplitOpt = "reference", out: Out = None,
+    extractor: DatasetExtractor = None, split: SplitOpt = "reference", out: Out = None,
     dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """One-at-a-time sweeps of a router setting (SCOUT's beta, T, lr, epochs, alpha; scout-nodc's; kNN k; LR
@@ -250,7 +248,7 @@ def policy(
     subspaces: str = typer.Option("c0,c", help="c0 and/or c (C: grid-expected counts)."),
     metrics: Metrics = "dcd", seeds: Seeds = None, dataset: DatasetOpt = None, train_datasets: TrainDatasets = None,
     test_dataset: TestDataset = None, profile: Profile = None, sets: SetOption = None, scanner: Scanner = None,
-    extractor: ExtractorOpt = None, split: SplitOpt = "reference", out: Out = None,
+    extractor: DatasetExtractor = None, split: SplitOpt = "reference", out: Out = None,
     dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """How often each model is chosen against truly best, by category and by elevation band, per router and
@@ -283,7 +281,7 @@ def all_analyses(
     test_dataset: TestDataset = None,
     max_scanners: int = typer.Option(100, min=0, help="Scalability: up to this many view-invariant configurations."),
     sweeps: str = typer.Option("all", help="Comma-separated paper sweeps (scout.beta, knn.k, ...) or all."),
-    profile: Profile = None, sets: SetOption = None, scanner: Scanner = None, extractor: ExtractorOpt = None,
+    profile: Profile = None, sets: SetOption = None, scanner: Scanner = None, extractor: DatasetExtractor = None,
     split: SplitOpt = "reference", out: Out = None, dask_address: DaskAddress = None, workers: Workers = 2,
 ) -> None:
     """Every analysis with the paper's defaults (proxy ablation, scalability, every paper sweep, policy) on one

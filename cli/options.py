@@ -13,6 +13,8 @@ Workers = Annotated[int, typer.Option(min=1, max=256, help="Local Dask worker pr
 Size = Annotated[int, typer.Option(min=16, max=4096, help="Image width and height in pixels.")]
 Dataset = Annotated[Optional[str], typer.Option(help="Only this dataset.")]
 Extractor = Annotated[str, typer.Option(help="Feature extractor (handcrafted, backbone:<name>).")]
+DatasetExtractor = Annotated[Optional[str], typer.Option(
+    "--extractor", help="Feature extractor (default: the dataset's own when it has one, else handcrafted).")]
 
 
 class Units(str, Enum):

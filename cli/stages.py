@@ -9,8 +9,8 @@ from typing import Optional
 import typer
 
 from cli.context import State, console, warehouse
-from cli.options import (DaskAddress, Dataset, Extractor, Format, OutputFormat, Size, Workers, parse_routers,
-                         parse_seeds, split_list)
+from cli.options import (DaskAddress, Dataset, DatasetExtractor, Extractor, Format, OutputFormat, Size, Workers,
+                         parse_routers, parse_seeds, split_list)
 from cli.output import print_listing, print_stage_summary
 
 app = typer.Typer()
@@ -155,7 +155,7 @@ def train(
     metric: str = typer.Option("dcd", help="Metric whose scores the router learns."),
     router: str = typer.Option("scout", help="Router name (scout, scout-nodc, zooter, routerdc, mlp, mf, knn, lr, mean, always:<model>)."),
     dataset: Dataset = None,
-    extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    extractor: DatasetExtractor = None,
     inputs: Optional[str] = typer.Option(
         None, help="What the robot can give the router: rgb, rgb,mask, ... (default: every input the views have; "
                    "`scout route` then needs each of them)."),
@@ -166,13 +166,16 @@ def train(
     first); the artifact records which inputs its features read."""
     from flows.checks import check_training_folds
 
+    from warehouse.matrix import default_extractor
+
+    wh = warehouse()
+    extractor = extractor or default_extractor(wh, dataset)
     if inputs is not None:
         from scout.features.inputs import parse_inputs
         from scout.features.registry import get_extractor
         from scout.features.restricted import restricted_name
 
         extractor = get_extractor(restricted_name(extractor, parse_inputs(inputs))).name
-    wh = warehouse()
     check_training_inputs(wh, metric, [router], dataset, extractor)
     check_training_folds(wh, metric, dataset, router)
     from flows.run import run_flows  # imports Prefect: after the checks
@@ -198,7 +201,7 @@ def evaluate(
     families: str = typer.Option("all", help="latency,memory,latency_memory, all or none."),
     split: str = typer.Option("reference", help="reference (the release's split) or scout."),
     scanner: Optional[str] = typer.Option(None, help="Add a fixed view-invariant option: perfect, none or a score."),
-    extractor: str = typer.Option("handcrafted", help="Feature extractor."),
+    extractor: DatasetExtractor = None,
     train_datasets: Optional[str] = typer.Option(
         None, help="Comma-separated datasets to train on (with --test-dataset; seeds split these only)."),
     test_dataset: Optional[str] = typer.Option(None, help="The dataset measured, every view of it (with "
@@ -212,7 +215,7 @@ def evaluate(
     from flows.evaluate import check_data_selection, data_selection
     from scout.routing.scanner_option import parse_fixed_scanner
     from warehouse.lookups import regret_listing
-    from warehouse.matrix import resolve_extractor
+    from warehouse.matrix import default_extractor, resolve_extractor
 
     fixed = parse_fixed_scanner(scanner)
     chosen, seed_list = parse_routers(routers), parse_seeds(seeds)
@@ -222,6 +225,7 @@ def evaluate(
     train = split_list(train_datasets) if train_datasets else None
     selected, _, _ = data_selection(dataset, train, test_dataset, split)
     wh = warehouse()
+    extractor = extractor or default_extractor(wh, selected)
     if isinstance(selected, list):  # a cross-dataset run
         check_metrics([metric])
         check_routers(chosen)

@@ -11,7 +11,7 @@ from scout.ids import object_id, recon_id, view_id
 from scout.metrics.registry import get_metric
 from scout.reconstruct.registry import get_model
 from warehouse import Warehouse
-from warehouse.matrix import available_extractors, load_training_data, resolve_extractor
+from warehouse.matrix import available_extractors, default_extractor, load_training_data, resolve_extractor
 from warehouse.npz.format import MODEL_NAMES, NpzFormatError
 from warehouse.npz.io import IMPORT_METRICS, export_categories, export_npz, import_npz, imported_rows
 
@@ -252,8 +252,12 @@ def test_imported_datasets_default_to_their_own_extractor_and_errors_name_the_ex
         load_training_data(wh, "dcd", name, version, dataset="rel")
     assert available_extractors(wh, "rel") == [{"dataset": "rel", "extractor": "imported:rel",
                                                 "extractor_version": summary["extractor_version"], "views": 18}]
+    # train's and evaluate's default (`--extractor` left out): the imported features, for rel and for all datasets
+    assert default_extractor(wh, "rel") == default_extractor(wh, None) == "imported:rel"
     add_pipeline_dataset(wh)
     assert resolve_extractor(wh, None, "pipe") == ("handcrafted", "h1")
+    assert default_extractor(wh, "pipe") == default_extractor(wh, None) == "handcrafted"
+    assert default_extractor(wh, "rel") == "imported:rel"
     with pytest.raises(InvalidInputError, match="share no feature extractor"):
         resolve_extractor(wh, None, ["rel", "pipe"])
     both = load_training_data(wh, "dcd", "handcrafted", "h1", dataset=["pipe"])

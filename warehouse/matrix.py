@@ -156,6 +156,13 @@ def dataset_extractor(wh: Warehouse, dataset: str | Sequence[str], extractor: st
     return next(fv for fv in first if fv in common)
 
 
+def default_extractor(wh: Warehouse, dataset: str | Sequence[str] | None) -> str:
+    """The train and evaluate commands' default: the dataset's (or, without one, the warehouse's) imported features
+    (``imported:<name>``) when those are its only features, else ``handcrafted``."""
+    names = {f["extractor"] for f in available_extractors(wh, dataset)}
+    return names.pop() if len(names) == 1 and next(iter(names)).startswith("imported:") else "handcrafted"
+
+
 def resolve_extractor(wh: Warehouse, extractor: str | None, dataset: str | Sequence[str] | None) -> tuple[str, str]:
     """(name, version) of the features to train on.
 
