@@ -154,13 +154,22 @@ def test_write_builtin_files_load_back_textured_and_idempotent(tmp_path: Path, o
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()} == stamps
 
 
-def test_preview_sheet_renders_objects(objects):
+def test_preview_sheet_renders_objects_and_leaves_the_process_renderer_working(objects):
     from scout.catalog.procedural.preview import preview_sheet
+    from scout.render.backend import ObjectRenderer
+    from scout.render.camera import ViewSpec
 
+    spec = ViewSpec("custom", 45.0, 30.0, "flash")
+    with ObjectRenderer(objects[0].mesh, 48, 48) as renderer:
+        before = renderer.render_view(spec).rgb
     sheet = preview_sheet([(o.name, o.mesh) for o in objects[:2]], tile=64, columns=2)
     assert sheet.shape == (64, 128, 3)
     background = np.array([237, 237, 237])
     assert (np.abs(sheet.astype(int) - background).sum(axis=2) > 30).mean() > 0.1
+    # the sheet shares the process's GL context: rendering a view afterwards works and gives the same image
+    # (a renderer of its own terminated the process's EGL display on delete: EGL_BAD_DISPLAY here)
+    with ObjectRenderer(objects[0].mesh, 48, 48) as renderer:
+        np.testing.assert_array_equal(renderer.render_view(spec).rgb, before)
 
 
 def test_catalog_stage_skips_a_current_builtin_set_and_regenerates_a_changed_one(tmp_path):

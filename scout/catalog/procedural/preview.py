@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("PYOPENGL_PLATFORM", "egl")  # before anything imports OpenGL
-
 import numpy as np
 import trimesh
 from PIL import Image, ImageDraw, ImageFont
 
-from scout.render.camera import orbit_camera
-
-_OPENCV_TO_OPENGL = np.diag([1.0, -1.0, -1.0, 1.0])
+from scout.render.camera import opencv_to_opengl, orbit_camera
+from scout.render.gl import GL_LOCK, shared_gl  # importing scout.render selects EGL before OpenGL loads
 
 
 def render_tile(mesh: trimesh.Trimesh, size: int = 256, elevation: float = 30.0, azimuth: float = 35.0) -> np.ndarray:
@@ -25,14 +20,15 @@ def render_tile(mesh: trimesh.Trimesh, size: int = 256, elevation: float = 30.0,
     scene = pyrender.Scene(bg_color=[0.93, 0.93, 0.93, 1.0], ambient_light=[0.35, 0.35, 0.35])
     scene.add(pyrender.Mesh.from_trimesh(mesh, smooth=False))
     K = camera.K
-    pose = camera.cam_to_world @ _OPENCV_TO_OPENGL
+    pose = opencv_to_opengl(camera.cam_to_world)
     scene.add(pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], camera.near, camera.far * 2), pose=pose)
     scene.add(pyrender.DirectionalLight(intensity=3.0), pose=pose)
-    renderer = pyrender.OffscreenRenderer(size, size)
-    try:
-        color, _ = renderer.render(scene)
-    finally:
-        renderer.delete()
+    # the process's shared context, not a renderer of its own: pyrender's delete() terminates the EGL display,
+    # which every context of the process shares, so the next ObjectRenderer render failed (EGL_BAD_DISPLAY)
+    with GL_LOCK:
+        gl = shared_gl(size, size)
+        gl.viewport_width, gl.viewport_height = size, size
+        color, _ = gl.render(scene)
     return color
 
 
