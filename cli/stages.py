@@ -165,7 +165,6 @@ def train(
     """Train one router on the whole score matrix and save it as a safe artifact (computing missing features
     first); the artifact records which inputs its features read."""
     from flows.checks import check_training_folds
-
     from warehouse.matrix import default_extractor
 
     wh = warehouse()

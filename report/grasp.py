@@ -85,19 +85,15 @@ def pick_table(picks: list[tuple], picked: list[tuple], models: list[str]) -> Ta
     return ["model", *objects, "mean rate"], rows
 
 
-def markdown(t: Table) -> str:
-    return markdown_table(*t)
-
-
 def results_markdown(title: str, main: Table, experiment_id: str, params: dict,
                      extra: Sequence[tuple[str, Table]] = (), figures: dict | None = None) -> str:
     """The results file: the table, its settings, any extra tables and the per-object figures' links."""
-    parts = [f"# {title}", "", markdown(main), "",
+    parts = [f"# {title}", "", markdown_table(*main), "",
              f"experiment `{experiment_id}`: router `{params.get('router')}` trained on `{params.get('metric')}` "
              f"({params.get('extractor')} features); SCOUT's columns name the model it chose at zero cost (C0); novel "
              "view = the view's viewpoint held out of training, novel object = the whole object held out."]
     for heading, t in extra:
-        parts += ["", f"## {heading}", "", markdown(t)]
+        parts += ["", f"## {heading}", "", markdown_table(*t)]
     if figures and figures.get("files"):
         parts += ["", "## Figures", ""] + [f"![{name}](figures/{file})" for name, file in figures["files"].items()]
     return "\n".join(parts) + "\n"

@@ -80,8 +80,8 @@ def regret_markdown(db: ReportQueries, run: EvaluationRun) -> str | None:
             [_p(paired_p(per_seed.get(sub, {}), label, lower_is_better=True)) for sub in subs]
         rows.append([label, *[_cell(c) for c in row], *pvals])
     seeds = db.seed_count(run.run_id)
-    return (markdown_table(headers, rows) + f"\n\nMean regret over {seeds} seeds divided by the input-agnostic router's "
-            f"({BASELINE_ROUTER}) mean regret, ± standard error ({SE_CONVENTION} convention: std ddof 0 / √n) over the "
+    return (markdown_table(headers, rows) + f"\n\nMean regret over {seeds} seeds divided by the input-agnostic "
+            f"router's ({BASELINE_ROUTER}) mean regret, ± standard error ({SE_CONVENTION} convention: std ddof 0 / √n) over the "
             f"same mean; lower is better. p: one-sided paired t-test over seeds that {PRIMARY}'s regret is lower "
             "(scipy ttest_rel). MP-<model>: always choose that model.")
 
@@ -99,8 +99,8 @@ def aiq_markdown(db: ReportQueries, run: EvaluationRun) -> str | None:
         pvals = ["–"] * len(families) if label in (PRIMARY, ORACLE_ROUTER, "Zero router") else \
             [_p(paired_p(per_seed.get(f, {}), label, lower_is_better=False)) for f in families]
         rows.append([label, *[_cell(c) for c in row], *pvals])
-    return (markdown_table(headers, rows) + "\n\nArea under the deferral curve (AIQ) per cost family, mean ± std/√n over "
-            f"seeds; higher is better. p: one-sided paired t-test that {PRIMARY}'s AIQ is higher. Zero router: the "
+    return (markdown_table(headers, rows) + "\n\nArea under the deferral curve (AIQ) per cost family, mean ± "
+            f"std/√n over seeds; higher is better. p: one-sided paired t-test that {PRIMARY}'s AIQ is higher. Zero router: the "
             "curve of the model choices that ignore the input.")
 
 
