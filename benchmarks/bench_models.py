@@ -19,6 +19,8 @@ complementarity_ycb10_gso15_256.json the ten YCB scans' (--set ycb --protocols g
 set is our own generator's, so check a model change on both. With all six models (lathe 6): the builtin set in
 complementarity_builtin24_gso15_256_pool6.json, 19 spread ycb-pip scans in complementarity_ycb19_gso15_256.json
 (summarize either, or a candidate pool of its models: --from-scores FILE --models a,b,c).
+3. The same summary from a warehouse a pipeline run filled (--from-warehouse DATA_DIR --dataset ycb-pip
+   --protocols gso15 --lighting flash [--scores-out FILE]): the registered cd_l1 exactly as it was stored.
 """
 
 from __future__ import annotations
@@ -206,6 +208,9 @@ def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, r
     """Saved per-view scores (--scores-out) for reuse: same size, protocol and scorers, and every reused model
     at the version it has now (a changed model must be recomputed: list it in --models)."""
     saved = json.loads(path.read_text())
+    if saved.get("source", "bench_models") != "bench_models":
+        raise SystemExit(f"{path}: these scores come from {saved['source']}, in another view order; only "
+                         "bench_models' own --scores-out can be reused")
     want = {"size": size, "protocol": protocol, "registered": registered}
     got = {k: saved.get(k) for k in want}
     if got != want:
@@ -216,9 +221,10 @@ def load_stored_scores(path: Path, size: int, protocol: str, registered: bool, r
     return {name: _map_scores(views, _from_json) for name, views in saved["objects"].items()}
 
 
-def write_scores(path: Path, size: int, protocol: str, registered: bool, per_object: dict[str, list[dict]]) -> None:
+def write_scores(path: Path, size: int, protocol: str, registered: bool, per_object: dict[str, list[dict]],
+                 source: str = "bench_models") -> None:
     """Every view's per-model scores as JSON (the format load_stored_scores reads), with the model versions."""
-    path.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered,
+    path.write_text(json.dumps({"size": size, "protocol": protocol, "registered": registered, "source": source,
                                 "versions": {m: get_model(m).spec.version for m in MODELS},
                                 "objects": {k: _map_scores(v, _to_json) for k, v in per_object.items()}}, indent=1))
 
@@ -292,8 +298,37 @@ def summarize_saved(path: Path, pool: tuple[str, ...]) -> None:
         raise SystemExit(f"{path}: no saved scores of {missing}; it holds {sorted(saved['versions'])}")
     versions = ", ".join(f"{m} {saved['versions'][m]}" for m in pool)
     print(f"\n== {path.name}: {saved['protocol']} at {saved['size']}x{saved['size']}, versions {versions} ==")
-    scorers = ["centred", *(["registered"] if saved["registered"] else [])]
+    scorers = list(next(iter(saved["objects"].values()))[0]["scores"])  # a warehouse's scores are "registered" only
     summarize({k: _map_scores(v, _from_json) for k, v in saved["objects"].items()}, scorers, pool)
+
+
+def warehouse_scores(data_dir: Path, dataset: str, protocol: str, lighting: str) -> tuple[int, dict[str, list[dict]]]:
+    """Image size and per-view registered cd_l1 of the viewpoint-dependent models, as a pipeline run stored them
+    (the format of --scores-out, scorer "registered" only; a failed reconstruction scores the metric's worst)."""
+    from scout.reconstruct.contract import ModelKind
+    from warehouse.connect import Warehouse
+    from warehouse.lookups import view_model_scores
+
+    if not (data_dir / "warehouse.duckdb").is_file():
+        raise SystemExit(f"--from-warehouse {data_dir}: no warehouse.duckdb there; pass a scout --data-dir")
+    worst = get_metric("cd_l1").worst_value
+    rows = view_model_scores(Warehouse(data_dir, read_only=True), "cd_l1", ModelKind.VIEWPOINT_DEPENDENT.value,
+                             dataset, protocol, lighting).to_pylist()
+    views: dict[str, dict] = {}
+    for r in rows:
+        view = views.setdefault(r["view_id"], {"object": r["object_name"], "elevation": r["elevation"],
+                                               "azimuth": r["azimuth"], "scores": {"registered": {}}})
+        view["scores"]["registered"][r["model"]] = worst if r["failed"] or r["value"] is None else r["value"]
+    if not views:
+        raise SystemExit(f"{data_dir}: no {dataset} view of {protocol} under {lighting} light has cd_l1 scores")
+    if missing := set(MODELS) - set().union(*(v["scores"]["registered"] for v in views.values())):
+        raise SystemExit(f"{data_dir}: no cd_l1 scores of {sorted(missing)} on those views; score them first")
+    complete = [v for v in views.values() if set(MODELS) <= set(v["scores"]["registered"])]
+    per_object: dict[str, list[dict]] = {}
+    for v in complete:
+        per_object.setdefault(v.pop("object"), []).append(v)
+    print(f"{data_dir}: {len(complete)} of {len(views)} {dataset} {protocol} {lighting} views scored by all six")
+    return int(rows[0]["width"]), per_object
 
 
 def main(argv: list[str]) -> None:
@@ -317,7 +352,21 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--scores-out", type=Path, help="write every view's per-model scores (JSON) here")
     parser.add_argument("--from-scores", type=Path,
                         help="only summarize saved per-view scores over --models (a candidate pool); renders nothing")
+    parser.add_argument("--from-warehouse", type=Path, metavar="DATA_DIR",
+                        help="summarize the registered cd_l1 a pipeline run stored (one --protocols; --scores-out "
+                             "keeps its per-view scores); renders nothing")
+    parser.add_argument("--dataset", default="ycb-pip", help="with --from-warehouse: the dataset's views")
+    parser.add_argument("--lighting", default="flash", help="with --from-warehouse: the views' lighting")
     args = parser.parse_args(argv)
+    if args.from_warehouse:
+        if "," in args.protocols:
+            raise SystemExit("--from-warehouse reads one protocol: pass a single --protocols")
+        size, per_object = warehouse_scores(args.from_warehouse, args.dataset, args.protocols, args.lighting)
+        if args.scores_out:
+            write_scores(args.scores_out, size, args.protocols, True, per_object,
+                         f"warehouse: {args.dataset} {args.lighting}")
+        summarize(per_object, ["registered"], MODELS)
+        return
     if args.from_scores:
         summarize_saved(args.from_scores, tuple(m for m in args.models.split(",") if m))
         return

@@ -21,6 +21,7 @@ from incremental_plugins import BumpedChamferL2, bumped_superquadric
 from scout.metrics.registry import get_metric, register_metric
 from scout.reconstruct.registry import get_model, register_model, reload_registry, unregister_model
 from warehouse import Warehouse
+from warehouse.lookups import view_model_scores
 
 MODELS, METRICS = ["superquadric", "support-extrude"], ["cd_l2", "cd_l1"]
 OBJECTS = 2
@@ -94,5 +95,10 @@ def test_bumping_one_model_and_one_metric_recomputes_exactly_their_cells(data_di
         [(m, k, n) for m in sorted(MODELS) for k in sorted(METRICS)]  # one current cell each
     new_values = {r[3] for r in added["scores"] if r[1] == "cd_l2" and r[0] in {x[0] for x in added["reconstructions"]}}
     assert {v for (v,) in wh.rows("SELECT superquadric FROM scores_wide_cd_l2")} == new_values
+    [(protocol,)] = wh.rows("SELECT DISTINCT protocol FROM views")
+    per_view = view_model_scores(wh, "cd_l1", "viewpoint_dependent", "builtin", protocol, "flash").to_pylist()
+    assert sorted(r["model"] for r in per_view) == sorted(MODELS * n)  # one current cell per view and model
+    assert {r["value"] for r in per_view if r["model"] == "superquadric"} == \
+        {r[3] for r in added["scores"] if r[1] == "cd_l1"}  # the bumped model's new scores, not the old ones
     recon, score = build(data_dir, cluster)  # and a rerun computes nothing
     assert (recon["computed"], score["computed"]) == (0, 0)

@@ -114,3 +114,13 @@ def fully_scored_objects(wh: Warehouse, metric: str, dataset: str | None = None)
         SELECT any_value(object_name) FROM scored GROUP BY view_id
         HAVING count(DISTINCT model) = (SELECT count(DISTINCT model) FROM scored) ORDER BY view_id""",
         [metric, dataset, dataset])]
+
+
+def view_model_scores(wh: Warehouse, metric: str, kind: str, dataset: str, protocol: str, lighting: str) -> pa.Table:
+    """Every (view, model) score of one metric over one dataset's views of a protocol and lighting, for models of
+    one kind, at the current versions: the per-view table the models' complementarity is read from."""
+    return wh.query("""
+        SELECT s.object_name, s.view_id, s.elevation, s.azimuth, v.width, s.model, s.value, s.failed
+        FROM score_long s JOIN views v ON v.view_id = s.view_id
+        WHERE s.metric = ? AND s.kind = ? AND s.dataset = ? AND s.protocol = ? AND s.lighting = ?
+        ORDER BY s.object_name, s.elevation, s.azimuth, s.model""", [metric, kind, dataset, protocol, lighting])
