@@ -50,8 +50,12 @@ def pilot_counts(wh) -> dict[str, int]:
 
 
 def model_seconds(wh) -> list[tuple]:
-    return wh.rows("""SELECT model, count(*), sum(wall_s), count(*) FILTER (WHERE status <> 'ok')
-                      FROM reconstructions GROUP BY model ORDER BY model""")
+    """Per model of the pilot: name, runs, sum of wall s, failures, and whether it is view-invariant (as stored)."""
+    return wh.rows("""SELECT r.model, count(*), sum(r.wall_s), count(*) FILTER (WHERE r.status <> 'ok'),
+                             any_value(m.kind) = 'view_invariant'
+                      FROM reconstructions r
+                      JOIN models m ON m.model = r.model AND m.model_version = r.model_version
+                      GROUP BY r.model ORDER BY r.model""")
 
 
 def tree_cpu_seconds() -> float:
@@ -163,11 +167,11 @@ def main() -> None:
     wh = Warehouse(data_dir)
     pilot, per_model = pilot_counts(wh), model_seconds(wh)
     full = full_cells()
-    n_dep = sum(1 for m, *_ in per_model if not m.startswith(("scanner", "photogrammetry")))
+    n_dep = sum(1 for *_, invariant in per_model if not invariant)
     dep_full = full["views"] * n_dep  # every viewpoint-dependent model on every view
     inv_per_object = pilot["invariant"] / max(pilot["objects"], 1)
-    dep_s = sum(s for m, n, s, _ in per_model if s and not m.startswith(("scanner", "photogrammetry")))
-    inv_s = sum(s for m, n, s, _ in per_model if s and m.startswith(("scanner", "photogrammetry")))
+    dep_s = sum(s for _, _, s, _, invariant in per_model if s and not invariant)
+    inv_s = sum(s for _, _, s, _, invariant in per_model if s and invariant)
     dep_factor = dep_full / max(pilot["dependent"], 1)
     inv_factor = full["objects"] / max(pilot["objects"], 1)
     # the reconstruct stage's time splits by the kinds' share of the model seconds measured in it
@@ -179,7 +183,7 @@ def main() -> None:
     seed_s = evaluate_seed_seconds(full["objects"], full["views"] // full["objects"], 111, n_dep, n_models - n_dep)
     rows = estimate(first, again, pilot, full, seed_s, args.seeds)
     print(f"\nper model in the pilot (count, sum of wall s, failures): "
-          + "; ".join(f"{m} {n} {s or 0:.0f} s {f} failed" for m, n, s, f in per_model))
+          + "; ".join(f"{m} {n} {s or 0:.0f} s {f} failed" for m, n, s, f, _ in per_model))
     print(f"pilot cells {pilot}; full {dict((k, v) for k, v in full.items() if k != 'reconstruct_factor')}")
     print(f"one seed of every router at the full shape: {seed_s:.1f} CPU s (one process, one thread)")
     print(f"\n{'stage':12s} {'pilot s':>8s} {'CPU s':>8s} {'start-up':>8s}  {'cell':16s} {'pilot':>7s} {'full':>7s} "
