@@ -235,3 +235,15 @@ def test_models_a_child_cannot_import_are_refused(view, tmp_path):
             run_isolated("test-closure", view, tmp_path / "out.ply", timeout_s=5)
     finally:
         unregister_model("test-closure")
+
+
+def test_model_process_is_replaced_after_max_calls(test_registered, view, tmp_path):
+    with IsolatedModelWorker(max_calls=2) as worker:
+        pids = []
+        for i in range(5):
+            assert worker.run("test-box", view, tmp_path / f"{i}.ply", timeout_s=60).status == "ok"
+            pids.append(worker.pid)
+        assert worker.starts == 3  # calls 1-2, 3-4, 5
+        assert pids[0] == pids[1] != pids[2] == pids[3] != pids[4]
+    with pytest.raises(InvalidInputError, match="max_calls"):
+        IsolatedModelWorker(max_calls=0)

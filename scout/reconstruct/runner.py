@@ -37,6 +37,9 @@ from scout.reconstruct.registry import ModelSource, ModelSourceError, get_model,
 
 Status = Literal["ok", "failed", "timeout"]
 SAMPLE_S = 0.025  # memory sampling period while a model runs
+# a model process is replaced after this many calls: in the 78-scan soak each worker's grew ~300 MB over 7,215
+# calls, and a fresh start costs ~1-3 s
+MAX_CALLS_PER_PROCESS = 1000
 
 
 @dataclass(frozen=True)
@@ -159,7 +162,8 @@ def _child_environment() -> dict[str, str]:
 
 
 class IsolatedModelWorker:
-    """A long-lived model process that runs model calls one at a time, restarted after a timeout or crash.
+    """A long-lived model process that runs model calls one at a time, restarted after a timeout or crash, and
+    replaced after ``max_calls`` calls (None: never).
 
     Use as a context manager; ``threads`` caps the process's BLAS/OpenMP threads (None leaves them be);
     ``memory_limit_mb`` kills a call whose process tree grows past it (a failed row). Time limits count from
@@ -168,8 +172,12 @@ class IsolatedModelWorker:
     """
 
     def __init__(self, threads: int | None = None, startup_timeout_s: float = 300.0, load_timeout_s: float = 300.0,
-                 memory_limit_mb: float | None = None) -> None:
+                 memory_limit_mb: float | None = None, max_calls: int | None = MAX_CALLS_PER_PROCESS) -> None:
+        if max_calls is not None and max_calls < 1:
+            raise InvalidInputError(f"max_calls must be at least 1 (or None), got {max_calls}")
         self._threads = threads
+        self._max_calls = max_calls
+        self._calls = 0  # calls the current model process has taken
         self._startup_timeout_s = startup_timeout_s
         self._load_timeout_s = load_timeout_s
         self.memory_limit_mb = memory_limit_mb
@@ -200,6 +208,7 @@ class IsolatedModelWorker:
         self._process = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                          env=_child_environment(), start_new_session=True)
         self.starts += 1
+        self._calls = 0
         self._output = OutputTail(self._process.stderr, name="model-process-output")
         self._decoder, self._pending = FrameDecoder(), []
         self._sampler = TreeSampler(self._process.pid, _gpu_probe())
@@ -302,7 +311,10 @@ class IsolatedModelWorker:
             return self._call(model_name, request, float(timeout_s))
 
     def _call(self, name: str, request: dict[str, Any], limit: float) -> RunResult:
+        if self._max_calls is not None and self._calls >= self._max_calls:
+            self.close()  # what a process keeps between calls (allocator arenas, caches) ends with it
         self._ensure_started()
+        self._calls += 1
         assert self._output is not None and self._sampler is not None
         mark = self._output.mark()
         start = time.perf_counter()
