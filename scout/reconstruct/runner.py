@@ -38,7 +38,7 @@ from scout.reconstruct.registry import ModelSource, ModelSourceError, get_model,
 Status = Literal["ok", "failed", "timeout"]
 SAMPLE_S = 0.025  # memory sampling period while a model runs
 # a model process is replaced after this many calls: in the 78-scan soak each worker's grew ~300 MB over 7,215
-# calls, and a fresh start costs ~1-3 s
+# calls, and a fresh start costs about a second plus the model's imports
 MAX_CALLS_PER_PROCESS = 1000
 
 
