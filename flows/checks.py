@@ -41,10 +41,10 @@ def check_metrics(names: Sequence[str]) -> None:
 
 
 def check_routers(names: Sequence[str]) -> None:
-    from scout.routing.registry import router_class
+    from scout.routing.registry import check_router_name
 
     for name in names:
-        router_class(name)
+        check_router_name(name)
 
 
 def check_evaluation_options(subspaces: Sequence[str] | None, families: Sequence[str] | None,

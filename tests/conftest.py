@@ -8,6 +8,9 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("DO_NOT_TRACK", "1")
 os.environ.setdefault("PREFECT_SERVER_ANALYTICS_ENABLED", "false")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# one OpenMP thread, as in a Dask worker (distributed sets it there): open3d's multi-threaded ICP sums in an order
+# that varies with the load, and the tests that register in this process compare poses bit for bit
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import pytest
 

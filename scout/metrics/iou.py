@@ -10,13 +10,16 @@ models' meshes). Any other mesh uses libigl's fast winding number (Barill et al.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import igl
 import numpy as np
-import open3d as o3d
 import trimesh
 
 from scout.metrics.contract import Metric, ScoringPair
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 def query_points(n_points: int, half_extent: float, seed: int) -> np.ndarray:
@@ -54,6 +57,8 @@ def crossing_winding_numbers(scene: o3d.t.geometry.RaycastingScene, normals: np.
     facing = np.sign(normals @ direction)
     rays = np.empty((len(points), 6), dtype=np.float32)
     rays[:, :3], rays[:, 3:] = points, direction
+    import open3d as o3d  # here, not at the top: the metric registry (and every CLI command) imports this module
+
     hits = scene.list_intersections(o3d.core.Tensor(rays))
     splits = hits["ray_splits"].numpy()
     signs = np.concatenate([facing[hits["primitive_ids"].numpy()], [0.0]])
@@ -68,6 +73,8 @@ def _closed_occupancy(mesh: trimesh.Trimesh, points: np.ndarray, threshold: floa
     if candidates.size == 0:  # (open3d crashes on an empty ray list)
         return out
     vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    import open3d as o3d
+
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32)))
     corners = vertices[faces]

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
 import trimesh
 
 from scout.render.camera import Camera, orbit_camera
 
+if TYPE_CHECKING:
+    import open3d as o3d
+
 
 def raycasting_scene(mesh: trimesh.Trimesh) -> o3d.t.geometry.RaycastingScene:
+    import open3d as o3d  # here, not at the top: the metric registry (and every CLI command) imports this module
+
     tmesh = o3d.t.geometry.TriangleMesh(o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
                                         o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.int32)))
     scene = o3d.t.geometry.RaycastingScene()
@@ -52,6 +57,8 @@ def render_normals(scene: o3d.t.geometry.RaycastingScene, rays: np.ndarray,
     Turning normals toward the viewer makes the image independent of face winding, which generated
     meshes often get wrong; it is what a rendered visible-surface normal map shows.
     """
+    import open3d as o3d
+
     hits = scene.cast_rays(o3d.core.Tensor(rays))
     mask = np.isfinite(hits["t_hit"].numpy())
     normals = hits["primitive_normals"].numpy().astype(np.float64)

@@ -17,7 +17,6 @@ import math
 
 import contourpy
 import numpy as np
-import open3d as o3d
 import trimesh
 from scipy.ndimage import binary_fill_holes, median_filter
 
@@ -266,6 +265,8 @@ class LatheModel(ViewpointModel):
 
     @staticmethod
     def _axis(points: np.ndarray, seed: int) -> np.ndarray:
+        import open3d as o3d  # here, not at the top: see mirror_complete
+
         pick = np.random.default_rng(seed).choice(len(points), min(NORMAL_POINTS, len(points)), replace=False)
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[np.sort(pick)]))
         cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(NORMAL_NEIGHBOURS))

@@ -13,9 +13,9 @@ mirror-symmetric or the best plane is ambiguous.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
 import trimesh
 
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
@@ -29,6 +29,11 @@ from scout.reconstruct.partial_cloud import (
     visibility_labels,
 )
 from scout.reconstruct.support_extrude import close_height_map, height_map
+
+# open3d is imported in the functions that use it: the CLI imports every model module to list the pool, and
+# open3d (which loads scikit-learn) costs a second or more to import
+if TYPE_CHECKING:
+    import open3d as o3d
 
 CLOUD_POINTS = 20_000  # observed points kept for the surface
 SCORE_POINTS = 800  # observed points reflected to score each plane
@@ -75,6 +80,8 @@ class MirrorCompleteModel(ViewpointModel):
         points = points[points[:, 2] > 0.0]
         if len(points) < 50:
             raise ReconstructionError(f"mirror-complete: {len(points)} object points above the support plane")
+        import open3d as o3d
+
         normal, offset = self._symmetry_plane(view, points, seed)
         cloud = self._oriented_cloud(view, points, normal, offset)
         extent = float(np.ptp(np.asarray(cloud.points), axis=0).max())
@@ -114,6 +121,8 @@ class MirrorCompleteModel(ViewpointModel):
     def _oriented_cloud(view: ViewInput, points: np.ndarray, normal: np.ndarray,
                         offset: float) -> o3d.geometry.PointCloud:
         """Observed points (normals toward the camera), their mirror images and the support-plane footprint."""
+        import open3d as o3d
+
         observed = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
         observed.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(NORMAL_NEIGHBOURS))
         observed.orient_normals_towards_camera_location(camera_center(view))

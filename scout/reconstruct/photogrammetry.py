@@ -20,12 +20,11 @@ import zlib  # noqa: F401  must load before pycolmap: with pycolmap first, PIL's
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see scanner_tsdf: open3d's OpenMP spins otherwise
 
 import numpy as np  # noqa: E402
-import open3d as o3d  # noqa: E402
-import pycolmap  # noqa: E402
 import trimesh  # noqa: E402
 from PIL import Image  # noqa: E402
 
@@ -33,6 +32,12 @@ from scout.errors import InvalidInputError  # noqa: E402
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInvariantModel  # noqa: E402
 from scout.reconstruct.scanner_tsdf import ring_views  # noqa: E402
 from scout.render.camera import Camera  # noqa: E402
+
+# open3d and pycolmap are imported in the functions that use them, as in mirror_complete (zlib above still loads
+# first)
+if TYPE_CHECKING:
+    import open3d as o3d
+    import pycolmap
 
 CAPTURE_S_PER_PHOTO = 3.0  # turntable step, settle and exposure of one photograph (an estimate)
 # (elevation, count) rings per photo count: 24 photos on one ring, 15° apart (COLMAP registers views 15°
@@ -86,6 +91,8 @@ def take_photographs(mesh: trimesh.Trimesh, config: PhotogrammetryConfig) -> lis
 @contextmanager
 def _quiet_colmap():
     """Silence COLMAP's per-image INFO logging for the duration (it is global state, so restore it)."""
+    import pycolmap
+
     previous = pycolmap.logging.minloglevel
     pycolmap.logging.minloglevel = 2  # 0 INFO, 1 WARNING, 2 ERROR
     try:
@@ -97,6 +104,8 @@ def _quiet_colmap():
 def run_sfm(image_dir: Path, work_dir: Path, K: np.ndarray, seed: int,
             config: PhotogrammetryConfig) -> pycolmap.Reconstruction | None:
     """COLMAP incremental SfM over the PNGs in ``image_dir`` with fixed pinhole ``K``; the largest model or None."""
+    import pycolmap
+
     database = work_dir / "database.db"
     reader = pycolmap.ImageReaderOptions(camera_model="PINHOLE",
                                          camera_params=f"{K[0, 0]},{K[1, 1]},{K[0, 2]},{K[1, 2]}")
@@ -156,6 +165,8 @@ def world_points(model: pycolmap.Reconstruction, cameras: dict[str, Camera],
 
 def poisson_mesh(points: np.ndarray, viewers: np.ndarray, config: PhotogrammetryConfig) -> trimesh.Trimesh:
     """Screened Poisson surface of the points (normals towards their photos), trimmed where support is thin."""
+    import open3d as o3d
+
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud, kept = cloud.remove_statistical_outlier(nb_neighbors=20, std_ratio=2.0)
     viewers = viewers[np.asarray(kept)]

@@ -13,19 +13,23 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 # open3d's OpenMP threads spin while waiting; on a loaded machine (Dask workers, parallel tests) that made
 # TSDF integration 20-50x slower. Passive waiting must be chosen before libgomp loads, i.e. before open3d.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np  # noqa: E402
-import open3d as o3d  # noqa: E402
 import trimesh  # noqa: E402
 
 from scout.errors import InvalidInputError  # noqa: E402
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInvariantModel  # noqa: E402
 from scout.reconstruct.depth_noise import StructuredLightNoise, apply_structured_light_noise  # noqa: E402
 from scout.render.camera import Camera, bounding_sphere  # noqa: E402
+
+# open3d is imported in the functions that use it, as in mirror_complete
+if TYPE_CHECKING:
+    import open3d as o3d
 
 # The paper's structured-light scan takes 289 s (the pass column's latency, REFERENCE.md §"Deferral");
 # we read it as 16 views, so one captured view costs 289 / 16 ≈ 18 s.
@@ -85,6 +89,8 @@ def voxel_size(camera: Camera, center: np.ndarray, voxel_pixels: float) -> float
 
 def fuse_tsdf(frames: list[tuple[Camera, np.ndarray]], voxel_m: float, trunc_m: float) -> trimesh.Trimesh:
     """Integrate z-depth maps (OpenCV cameras, metres) into a TSDF; its zero level set without floaters."""
+    import open3d as o3d
+
     volume = o3d.pipelines.integration.ScalableTSDFVolume(
         voxel_length=voxel_m, sdf_trunc=trunc_m, color_type=o3d.pipelines.integration.TSDFVolumeColorType.NoColor)
     for camera, depth in frames:
@@ -103,6 +109,8 @@ def fuse_tsdf(frames: list[tuple[Camera, np.ndarray]], voxel_m: float, trunc_m: 
 
 def fill_small_holes(mesh: trimesh.Trimesh, max_radius_m: float) -> trimesh.Trimesh:
     """``mesh`` with holes up to ``max_radius_m`` across triangulated (dropout pinholes, not real openings)."""
+    import open3d as o3d
+
     tensor = o3d.t.geometry.TriangleMesh(o3d.core.Tensor(np.asarray(mesh.vertices, np.float64)),
                                          o3d.core.Tensor(np.asarray(mesh.faces, np.int64)))
     filled = tensor.fill_holes(hole_size=max_radius_m)

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
-import numpy as np
-import open3d as o3d
+from typing import TYPE_CHECKING
 
-reg = o3d.pipelines.registration
+import numpy as np
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 def point_cloud(points: np.ndarray) -> o3d.geometry.PointCloud:
+    import open3d as o3d  # here, not at the top: open3d (and the scikit-learn it loads) costs ~1 s per CLI start
+
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
 
 
@@ -29,6 +33,8 @@ def icp(source: o3d.geometry.PointCloud, target: o3d.geometry.PointCloud, init: 
         schedule: tuple[tuple[float, int], ...], with_scaling: bool = False,
         scale_bounds: tuple[float, float] = (0.8, 1.25)) -> np.ndarray:
     """4x4 refining ``init`` by point-to-point ICP over (max correspondence distance, iterations) stages."""
+    from open3d.pipelines import registration as reg
+
     transform = np.asarray(init, dtype=np.float64)
     estimation = reg.TransformationEstimationPointToPoint(with_scaling)
     src_center = np.asarray(source.get_center())

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
 import trimesh
 from scipy.spatial import cKDTree
 
@@ -24,6 +24,9 @@ from scout.register.ddm import DdmSettings, DdmTarget, ddm_refine, prepare_ddm_t
 from scout.register.global_search import best_hypotheses
 from scout.register.icp import icp, point_cloud
 from scout.register.normalize import normalize_unit_sphere, similarity
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 @dataclass(frozen=True)

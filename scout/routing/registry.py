@@ -35,12 +35,18 @@ class UnknownRouterError(InvalidInputError):
     """No router is registered under the requested name."""
 
 
-def router_class(name: str) -> type[Router]:
-    """The class registered as ``name`` ("always:<model>" resolves to the always router), imported on demand."""
+def check_router_name(name: str) -> str:
+    """The registry key of ``name`` ("always:<model>" is the always router); raises for an unknown router. Imports
+    nothing, so the CLI checks router names without loading torch."""
     base = name.split(":", 1)[0]
     if base not in ROUTERS:
         raise UnknownRouterError(f"unknown router {name!r}; known: {sorted(ROUTERS)} (and 'always:<model>')")
-    module, _, class_name = ROUTERS[base].partition(":")
+    return base
+
+
+def router_class(name: str) -> type[Router]:
+    """The class registered as ``name`` ("always:<model>" resolves to the always router), imported on demand."""
+    module, _, class_name = ROUTERS[check_router_name(name)].partition(":")
     return getattr(importlib.import_module(module), class_name)
 
 

@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.model_selection import KFold
 
 from scout.errors import InvalidInputError
 
@@ -62,6 +61,13 @@ def _rows_of(groups: np.ndarray, objects: np.ndarray) -> np.ndarray:
     return np.flatnonzero(np.isin(groups, objects))
 
 
+def _kfold(items: np.ndarray, n_folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """scikit-learn's KFold(n_folds, shuffle=True, random_state=seed) index pairs over ``items``."""
+    from sklearn.model_selection import KFold  # here: sklearn (with pandas) costs ~1 s to import in every CLI run
+
+    return list(KFold(n_splits=n_folds, shuffle=True, random_state=seed).split(items))
+
+
 def _split_from_order(groups: np.ndarray, shuffled: np.ndarray, n_test: int, n_folds: int,
                       fold_seed: int) -> Split:
     """Test = first n_test shuffled objects; KFold(shuffle, fold_seed) over the remaining objects."""
@@ -71,7 +77,7 @@ def _split_from_order(groups: np.ndarray, shuffled: np.ndarray, n_test: int, n_f
                                 f"add objects or lower the fold count")
     folds = tuple(
         (_rows_of(groups, tv_objs[tr]), _rows_of(groups, tv_objs[va]))
-        for tr, va in KFold(n_splits=n_folds, shuffle=True, random_state=fold_seed).split(tv_objs)
+        for tr, va in _kfold(tv_objs, n_folds, fold_seed)
     )
     return Split(_rows_of(groups, test_objs), _rows_of(groups, tv_objs), folds, test_objs, tv_objs)
 
@@ -142,7 +148,7 @@ def split_cross_dataset(objects: Sequence[str] | np.ndarray, datasets: Sequence[
     if len(train_objs) < n_folds:
         raise InvalidInputError(f"{len(train_objs)} training objects cannot make {n_folds} folds; add objects")
     folds = tuple((_rows_of(groups, train_objs[tr]), _rows_of(groups, train_objs[va]))
-                  for tr, va in KFold(n_splits=n_folds, shuffle=True, random_state=seed).split(train_objs))
+                  for tr, va in _kfold(train_objs, n_folds, seed))
     return Split(_rows_of(groups, test_objs), _rows_of(groups, train_objs), folds, test_objs, train_objs)
 
 
