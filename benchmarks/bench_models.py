@@ -327,7 +327,8 @@ def warehouse_scores(data_dir: Path, dataset: str, protocol: str, lighting: str)
     per_object: dict[str, list[dict]] = {}
     for v in complete:
         per_object.setdefault(v.pop("object"), []).append(v)
-    print(f"{data_dir}: {len(complete)} of {len(views)} {dataset} {protocol} {lighting} views scored by all six")
+    print(f"{data_dir}: {len(complete)} of {len(views)} {dataset} {protocol} {lighting} views scored by all "
+          f"{len(MODELS)} models")
     return int(rows[0]["width"]), per_object
 
 
