@@ -63,7 +63,11 @@ def expected_counts(objects: int, views_per_object: int, models: list[tuple[str,
 def worker_trees(cli: psutil.Process) -> dict[int, list[psutil.Process]]:
     """Each Dask worker process of the CLI (spawned by multiprocessing) with its descendants (model processes)."""
     out = {}
-    for child in cli.children(recursive=True):
+    try:
+        children = cli.children(recursive=True)
+    except psutil.Error:  # the CLI has exited (a sampler may look once more before it is stopped)
+        return out
+    for child in children:
         try:
             if "spawn_main" in " ".join(child.cmdline()) and child.parent().pid == cli.pid:
                 out[child.pid] = [child, *child.children(recursive=True)]

@@ -8,13 +8,13 @@ from functools import partial
 from typing import Protocol
 
 import numpy as np
-from prefect import task
 
 from schemas.rows import EvaluationChoiceRow, EvaluationCurveRow, EvaluationRow
 from scout.routing.evaluation.protocol import evaluate_seed
 from scout.routing.evaluation.splits import CrossDatasetSplit, SplitSpec
 from scout.routing.registry import make_router
 from tasks.artifacts import ArtifactStore, read_bytes
+from tasks.memory import worker_task
 from tasks.train import ScoreMatrix
 
 
@@ -79,5 +79,5 @@ def torch_threads() -> None:
     torch.set_num_threads(1)  # one Dask worker process per core
 
 
-write_eval_data_task = task(name="write-eval-data")(write_eval_data)
-evaluate_seed_task = task(name="evaluate-seed")(evaluate_one_seed)
+write_eval_data_task = worker_task("write-eval-data")(write_eval_data)
+evaluate_seed_task = worker_task("evaluate-seed")(evaluate_one_seed)

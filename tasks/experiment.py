@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from prefect import task
-
 from schemas.rows import PolicyRow, ProxyAblationRow, Row, ScalabilityRow, SweepRow
 from scout.errors import InvalidInputError
 from scout.routing.evaluation.data import RoutingData
@@ -17,6 +15,7 @@ from scout.routing.evaluation.experiments.scalability import scalability_seed
 from scout.routing.evaluation.experiments.sweeps import SweepSpec, sweep_seed
 from scout.routing.registry import RouterSettings
 from tasks.evaluate import load_eval_data, split_from_options, torch_threads
+from tasks.memory import worker_task
 
 ROW_MODELS: dict[str, type[Row]] = {"proxy_ablation": ProxyAblationRow, "scalability": ScalabilityRow,
                                     "sweep": SweepRow, "policy": PolicyRow}
@@ -59,4 +58,4 @@ def experiment_seed(data_uri: str, analysis: str, seed: int, options: dict, run_
     return {ROW_MODELS[analysis].TABLE: [table_row(analysis, run_id, r, i) for i, r in enumerate(rows)]}
 
 
-experiment_seed_task = task(name="experiment-seed")(experiment_seed)
+experiment_seed_task = worker_task("experiment-seed")(experiment_seed)

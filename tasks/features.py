@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from prefect import task
-
 from schemas.rows import FeatureRow
 from scout.features.registry import get_extractor
+from tasks.memory import worker_task
 from tasks.views import load_view_input
 
 
@@ -25,4 +24,4 @@ def extract_features_of_views(views: list[dict], extractor_name: str) -> list[di
     return rows
 
 
-extract_view_features = task(name="extract-features")(extract_features_of_views)
+extract_view_features = worker_task("extract-features")(extract_features_of_views)

@@ -9,7 +9,6 @@ import time
 
 import numpy as np
 import trimesh
-from prefect import task
 
 from schemas.rows import GraspChoiceRow, GraspPickRow
 from scout.catalog.mesh_io import load_object_mesh
@@ -22,6 +21,7 @@ from scout.register import Registration
 from scout.routing.registry import RouterSettings
 from tasks.artifacts import read_bytes, read_png
 from tasks.evaluate import load_eval_data, torch_threads
+from tasks.memory import worker_task
 
 
 def choose_held_out(data_uri: str, train: list[int], test: list[int], setting: str, router: str, metric: str,
@@ -110,6 +110,6 @@ def object_figure(obj: dict, image_uri: str | None, cells: list[dict], chosen: d
     return draw_object_figure(obj["name"], image, placed, truth, chosen, plan_on, poses, openings, colliding)
 
 
-choose_held_out_task = task(name="grasp-route-held-out")(choose_held_out)
-pick_object_task = task(name="grasp-pick-object")(pick_object)
-object_figure_task = task(name="grasp-object-figure")(object_figure)
+choose_held_out_task = worker_task("grasp-route-held-out")(choose_held_out)
+pick_object_task = worker_task("grasp-pick-object")(pick_object)
+object_figure_task = worker_task("grasp-object-figure")(object_figure)

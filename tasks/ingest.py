@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-from prefect import task
 
 from schemas.rows import ViewRow
 from scout.catalog.bigbird import bigbird_views
 from scout.catalog.record import ObjectRecord
 from scout.ids import view_id
 from tasks.artifacts import ArtifactStore
+from tasks.memory import worker_task
 from tasks.render import view_files
 
 REAL_PROTOCOL = "bigbird"
@@ -73,4 +73,4 @@ def ingest_views_of_object(obj: dict, root: str, view_ids: dict[str, str], artif
     return rows
 
 
-ingest_object_views = task(name="ingest-real-views")(ingest_views_of_object)
+ingest_object_views = worker_task("ingest-real-views")(ingest_views_of_object)

@@ -15,12 +15,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from prefect import task
-
 from schemas.rows import ReconstructionRow
 from scout.reconstruct.registry import ModelSource
 from scout.reconstruct.runner import IsolatedModelWorker, ObjectMesh
 from tasks.artifacts import ArtifactStore
+from tasks.memory import worker_task
 from tasks.views import input_digest, load_view_input
 
 MEMORY_LIMIT_ENV = "SCOUT_MODEL_MEMORY_LIMIT_MB"
@@ -103,4 +102,4 @@ def reconstruct_cells_of_object(obj: dict, cells: list[dict], artifacts_root: st
     return rows
 
 
-reconstruct_object_cells = task(name="reconstruct-object")(reconstruct_cells_of_object)
+reconstruct_object_cells = worker_task("reconstruct-object")(reconstruct_cells_of_object)

@@ -5,12 +5,11 @@ from __future__ import annotations
 import gc
 import hashlib
 
-from prefect import task
-
 from scout.catalog.mesh_io import load_object_mesh
 from scout.render.camera import ViewSpec
 from schemas.rows import ViewRow
 from tasks.artifacts import ArtifactStore
+from tasks.memory import worker_task
 
 
 def view_files(store: ArtifactStore, obj: dict, view_id: str) -> dict[str, tuple[str, ...]]:
@@ -48,4 +47,4 @@ def render_views_of_object(obj: dict, cells: list[dict], artifacts_root: str, wi
     return rows
 
 
-render_object_views = task(name="render-object-views")(render_views_of_object)
+render_object_views = worker_task("render-object-views")(render_views_of_object)

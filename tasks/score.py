@@ -17,7 +17,6 @@ from collections.abc import Iterator
 
 import numpy as np
 import trimesh
-from prefect import task
 
 from schemas.rows import RegistrationRow, ScoreRow
 from scout.catalog.mesh_io import load_object_mesh
@@ -27,6 +26,7 @@ from scout.metrics.registry import get_metric
 from scout.register import (Registration, RegistrationConfig, RegistrationTarget, prepare_target, register_meshes,
                             registered_recon)
 from tasks.artifacts import read_bytes
+from tasks.memory import worker_task
 
 
 def _load_recon(uri: str) -> trimesh.Trimesh:
@@ -124,4 +124,4 @@ def score_cells_of_object(obj: dict, cells: list[dict], seed: int = 0) -> dict[s
     return out
 
 
-score_object_cells = task(name="score-object")(score_cells_of_object)
+score_object_cells = worker_task("score-object")(score_cells_of_object)

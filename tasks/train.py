@@ -7,11 +7,11 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from prefect import task
 
 from schemas.rows import RouterRunRow
 from scout.routing.runtime.artifact import ArtifactMeta, save_router
 from scout.routing.registry import make_router
+from tasks.memory import worker_task
 
 
 class ScoreMatrix(Protocol):
@@ -49,4 +49,4 @@ def train_router(data: ScoreMatrix, router: str, metric: str, run_id: str, datas
         seconds=time.perf_counter() - start).to_row()
 
 
-train_router_task = task(name="train-router")(train_router)
+train_router_task = worker_task("train-router")(train_router)
