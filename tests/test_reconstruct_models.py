@@ -168,6 +168,40 @@ def test_convex_hull_keeps_a_real_box_square():
     assert abs(mesh.volume / truth.convex_hull.volume - 1.0) < 0.05
 
 
+def test_convex_hull_completes_a_real_bottles_hidden_back_by_symmetry():
+    # from 35 degrees the mustard bottle's back is hidden: the seen points' hull alone held 0.69 of the true
+    # hull's volume (convex-hull 1, 128x128); with the mirror images past the seen hull it holds 0.83
+    truth = ycb("006_mustard_bottle")
+    mesh = call_model(get_model("convex-hull"), render(truth, 35.0, 30.0), seed=0)
+    assert mesh.is_watertight
+    assert 0.78 < mesh.volume / truth.convex_hull.volume < 1.05
+
+
+def test_mirror_complete_keeps_a_real_can_whole_from_above():
+    # from 85 degrees only the lid is seen: mirror-complete 1's Poisson surface had no sides to follow and came
+    # out as an open sheet 0.13 of the can's height; walls under the lid's edge keep it a closed can now
+    truth = ycb("005_tomato_soup_can")
+    mesh = call_model(get_model("mirror-complete"), render(truth, 85.0, 30.0), seed=0)
+    assert mesh.is_watertight
+    assert abs(mesh.extents[2] / truth.extents[2] - 1.0) < 0.05
+    assert np.all(np.abs(mesh.extents[:2] / truth.extents[:2] - 1.0) < 0.1)
+    assert abs(mesh.volume / truth.convex_hull.volume - 1.0) < 0.1
+
+
+def test_the_symmetry_plane_of_a_real_can_passes_through_its_axis():
+    from scout.reconstruct.partial_cloud import FREE, OUTSIDE
+    from scout.reconstruct.symmetry import consistent_reflection, symmetry_plane
+
+    view = render(ycb("005_tomato_soup_can"), 35.0, 120.0)  # the loader centres the can on x = y = 0
+    points = backproject(view, max_points=20_000, seed=0)
+    points = points[points[:, 2] > 0]
+    plane = symmetry_plane(view, points, seed=0)
+    assert abs(plane.offset) < plane.tolerance and abs(plane.normal[2]) < 1e-12
+    mirrored = consistent_reflection(view, points, plane)
+    assert 0 < len(mirrored) <= len(points)
+    assert not np.isin(visibility_labels(view, mirrored, plane.tolerance), (FREE, OUTSIDE)).any()
+
+
 def test_inflate_rounds_a_real_handle_that_extrusion_squares(shapes):
     # the screwdriver lies on the table: from 35 degrees the underside of its round handle is hidden, which
     # extrusion fills with straight walls and inflation with the circular section the silhouette's width gives

@@ -1,34 +1,26 @@
 """``mirror-complete``: symmetry completion of the partial cloud (Bohg et al., ICRA 2011, "Mind the gap").
 
-Tabletop objects are mostly mirror-symmetric about a vertical plane. Candidate planes (vertical,
-over orientations and offsets behind the visible surface) reflect the observed cloud; a candidate is
-penalised for every reflected point that lands in space the camera saw to be empty and rewarded
-for points that land where the camera could not see. The best plane's reflection is merged with the
-observation and the support plane under the object, oriented normals are estimated, and screened
-Poisson reconstruction (open3d) gives a closed surface, cut to the region the points support.
-Strong on symmetric objects seen from any side; slow (Poisson), and wrong when the object is not
-mirror-symmetric or the best plane is ambiguous.
+Tabletop objects are mostly mirror-symmetric about a vertical plane (found as in scout.reconstruct.symmetry).
+The plane's reflection of the observed cloud is merged with the observation, with walls under the footprint's
+edge where neither the view nor its mirror image shows a side (version 2: without them Poisson's surface
+ballooned under a can's lid seen from above), and with the support plane under the object; oriented normals
+are estimated, and screened Poisson reconstruction (open3d) gives a closed surface, cut to the region the
+points support. Strong on symmetric objects seen from any side; slow (Poisson), wrong when the object is not
+mirror-symmetric or the best plane is ambiguous, and the walls straighten the sloped sides of cups and bowls.
 """
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
+from scipy.ndimage import binary_erosion, distance_transform_edt, gaussian_filter
 
 from scout.reconstruct.contract import ModelKind, ModelSpec, ReconstructionError, ViewInput, ViewpointModel
-from scout.reconstruct.partial_cloud import (
-    FREE,
-    OCCLUDED,
-    OUTSIDE,
-    backproject,
-    camera_center,
-    horizontal_view_direction,
-    visibility_labels,
-)
+from scout.reconstruct.partial_cloud import OCCLUDED, backproject, camera_center, visibility_labels
 from scout.reconstruct.support_extrude import close_height_map, height_map
+from scout.reconstruct.symmetry import MirrorPlane, symmetry_plane
 
 # open3d is imported in the functions that use it: the CLI imports every model module to list the pool, and
 # open3d (which loads scikit-learn) costs a second or more to import
@@ -36,10 +28,6 @@ if TYPE_CHECKING:
     import open3d as o3d
 
 CLOUD_POINTS = 20_000  # observed points kept for the surface
-SCORE_POINTS = 800  # observed points reflected to score each plane
-ORIENTATIONS = 24  # plane normals over 180 degrees
-OFFSETS = 16  # plane positions along each normal
-OCCLUDED_REWARD = 0.1  # reward per reflected point that lands in unseen space, against 1 per violation
 POISSON_DEPTH = 7
 POISSON_SCALE = 2.0
 VOXEL_SHARE = 0.015  # points are thinned to this share of the object's size before Poisson
@@ -48,27 +36,9 @@ SUPPORT_SPACING_CELLS = 40  # support-plane samples along the footprint's longes
 CROP_MARGIN = 0.05  # share of the cloud's extent the surface may reach past it
 
 
-def reflect(points: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
-    """Mirror images of points in the plane normal . x = offset (normal a unit vector)."""
-    return points - 2.0 * (points @ normal - offset)[:, None] * normal
-
-
-def _plane_scores(view: ViewInput, sample: np.ndarray, angles: np.ndarray, offsets: np.ndarray,
-                  tolerance: float) -> np.ndarray:
-    """Score (O, F) of vertical planes (normal angle, offset): the share of reflected points landing in
-    seen-empty space, less a small reward for those landing where the camera could not see."""
-    normals = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)  # (O, 3)
-    distance = (sample @ normals.T).T[:, None, :] - offsets[:, :, None]  # (O, F, N)
-    mirrored = sample - 2.0 * distance[..., None] * normals[:, None, None, :]  # (O, F, N, 3)
-    labels = visibility_labels(view, mirrored.reshape(-1, 3), tolerance).reshape(distance.shape)
-    # the view frames the whole object, so a point landing outside the image is empty space too
-    empty = np.mean((labels == FREE) | (labels == OUTSIDE), axis=2)
-    return empty - OCCLUDED_REWARD * np.mean(labels == OCCLUDED, axis=2)
-
-
 class MirrorCompleteModel(ViewpointModel):
     spec = ModelSpec(
-        name="mirror-complete", version="1", kind=ModelKind.VIEWPOINT_DEPENDENT,
+        name="mirror-complete", version="2", kind=ModelKind.VIEWPOINT_DEPENDENT,
         inputs=("depth", "mask", "K", "cam_to_world"),  # geometry only: the RGB (and so the lighting) is never read
         declared_costs={"latency_s": 1.5, "gpu_memory_gb": 0.0},
         timeout_s=120.0,
@@ -82,8 +52,7 @@ class MirrorCompleteModel(ViewpointModel):
             raise ReconstructionError(f"mirror-complete: {len(points)} object points above the support plane")
         import open3d as o3d
 
-        normal, offset = self._symmetry_plane(view, points, seed)
-        cloud = self._oriented_cloud(view, points, normal, offset)
+        cloud = self._oriented_cloud(view, points, symmetry_plane(view, points, seed))
         extent = float(np.ptp(np.asarray(cloud.points), axis=0).max())
         # a cube twice the cloud's size keeps Poisson's surface off the cube's faces, so it comes out closed
         mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
@@ -92,48 +61,23 @@ class MirrorCompleteModel(ViewpointModel):
         return self._crop(surface, np.asarray(cloud.points))
 
     @staticmethod
-    def _symmetry_plane(view: ViewInput, points: np.ndarray, seed: int) -> tuple[np.ndarray, float]:
-        """The vertical plane whose reflection of the cloud best agrees with what the camera saw: a grid
-        over orientations and offsets, then a finer grid around the best candidate."""
-        sample = points[np.random.default_rng(seed).choice(len(points), min(SCORE_POINTS, len(points)),
-                                                           replace=False)]
-        extent = float(np.ptp(points[:, :2], axis=0).max())
-        tolerance = max(0.02 * extent, 0.002)
-        toward = horizontal_view_direction(view)
-        angle_step = math.pi / ORIENTATIONS
-        angles = math.atan2(toward[1], toward[0]) + np.arange(ORIENTATIONS) * angle_step - math.pi / 2
-        normals = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
-        along = sample @ normals.T  # (N, O)
-        # offsets from the visible surface's front to a little past its back, along each normal
-        offsets = along.min(axis=0)[:, None] + np.linspace(0.0, 1.0, OFFSETS) * (
-            np.ptp(along, axis=0)[:, None] + 0.5 * extent)  # (O, F)
-        score = _plane_scores(view, sample, angles, offsets, tolerance)
-        o, f = np.unravel_index(int(np.argmin(score)), score.shape)
-        offset_step = float(offsets[o, 1] - offsets[o, 0])
-        fine_angles = angles[o] + np.linspace(-0.5, 0.5, 5) * angle_step
-        fine_offsets = np.broadcast_to(offsets[o, f] + np.linspace(-1.0, 1.0, 9) * offset_step, (5, 9))
-        fine = _plane_scores(view, sample, fine_angles, fine_offsets, tolerance)
-        o, f = np.unravel_index(int(np.argmin(fine)), fine.shape)
-        angle = fine_angles[o]
-        return np.array([math.cos(angle), math.sin(angle), 0.0]), float(fine_offsets[o, f])
-
-    @staticmethod
-    def _oriented_cloud(view: ViewInput, points: np.ndarray, normal: np.ndarray,
-                        offset: float) -> o3d.geometry.PointCloud:
-        """Observed points (normals toward the camera), their mirror images and the support-plane footprint."""
+    def _oriented_cloud(view: ViewInput, points: np.ndarray, plane: MirrorPlane) -> o3d.geometry.PointCloud:
+        """Observed points (normals toward the camera), their mirror images, the sides neither shows (walls) and
+        the support-plane footprint."""
         import open3d as o3d
 
         observed = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
         observed.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(NORMAL_NEIGHBOURS))
         observed.orient_normals_towards_camera_location(camera_center(view))
         normals = np.asarray(observed.normals)
-        mirrored = reflect(points, normal, offset)
-        mirrored_normals = normals - 2.0 * (normals @ normal)[:, None] * normal
+        mirrored = plane.reflect(points)
+        mirrored_normals = normals - 2.0 * (normals @ plane.normal)[:, None] * plane.normal
         merged = np.concatenate([points, mirrored])
+        walls, wall_normals = wall_samples(view, merged, plane)
         base = support_samples(merged)
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate([merged, base])))
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate([merged, walls, base])))
         cloud.normals = o3d.utility.Vector3dVector(np.concatenate(
-            [normals, mirrored_normals, np.tile([0.0, 0.0, -1.0], (len(base), 1))]))
+            [normals, mirrored_normals, wall_normals, np.tile([0.0, 0.0, -1.0], (len(base), 1))]))
         return cloud
 
     @staticmethod
@@ -160,6 +104,29 @@ class MirrorCompleteModel(ViewpointModel):
                                                 engine="manifold")
         # manifold needs a closed, consistently wound input; other pieces are cut face by face instead
         return piece.submesh([np.nonzero(inside(piece.triangles_center))[0]], append=True)
+
+
+def wall_samples(view: ViewInput, points: np.ndarray, plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray]:
+    """Samples (and outward normals) of the sides that neither the view nor its mirror image shows: the closed
+    footprint's edge, from the support plane up to the cloud's height there, kept where the camera's view and
+    the mirrored camera's view are both blocked (a symmetric object hides the same from both). Without them
+    Poisson balloons outward wherever the cloud has no sides, as under a can's lid seen from above."""
+    spacing = float(np.ptp(points[:, :2], axis=0).max()) / SUPPORT_SPACING_CELLS
+    heights, origin = height_map(points, spacing)
+    closed = close_height_map(heights)
+    footprint = closed > 0
+    edge = np.argwhere(footprint & ~binary_erosion(footprint))
+    inside = distance_transform_edt(footprint) - distance_transform_edt(~footprint)  # signed distance, + inside
+    gx, gy = np.gradient(gaussian_filter(inside, 1.0))
+    outward = -np.stack([gx[edge[:, 0], edge[:, 1]], gy[edge[:, 0], edge[:, 1]]], axis=1)
+    outward /= np.maximum(np.linalg.norm(outward, axis=1, keepdims=True), 1e-12)
+    levels = (np.arange(int(np.ceil(closed.max() / spacing))) + 0.5) * spacing
+    cell, level = np.nonzero(levels[None, :] < closed[edge[:, 0], edge[:, 1]][:, None])
+    xy = origin + (edge[cell] + 0.5) * spacing
+    samples = np.column_stack([xy, levels[level]])
+    hidden = ((visibility_labels(view, samples, plane.tolerance) == OCCLUDED)
+              & (visibility_labels(view, plane.reflect(samples), plane.tolerance) == OCCLUDED))
+    return samples[hidden], np.column_stack([outward[cell], np.zeros(len(cell))])[hidden]
 
 
 def support_samples(points: np.ndarray) -> np.ndarray:
