@@ -119,9 +119,11 @@ def main(argv: list[str]) -> None:
 def quick_warehouse(data_dir: Path) -> Path:
     """The soak's --quick pipeline (6 ycb-pip scans, 2 viewpoints, 3 fast models, 2 metrics) into ``data_dir``."""
     quick = argparse.Namespace(quick=True, objects=6, size=128, routers="mean", seeds="50", workers=2)
-    subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(data_dir), *pipeline_args(quick)], cwd=REPO,
-                   env={**os.environ, "PYTHONPATH": str(REPO), "PYOPENGL_PLATFORM": "egl"}, check=True,
-                   stdout=subprocess.DEVNULL)
+    built = subprocess.run([sys.executable, "-m", "cli", "--data-dir", str(data_dir), *pipeline_args(quick)],
+                           cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO), "PYOPENGL_PLATFORM": "egl"},
+                           capture_output=True, text=True)
+    if built.returncode != 0:
+        raise SystemExit(f"the quick warehouse's pipeline failed:\n{built.stdout[-2000:]}\n{built.stderr[-3000:]}")
     return data_dir
 
 
