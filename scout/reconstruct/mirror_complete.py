@@ -73,8 +73,9 @@ class MirrorCompleteModel(ViewpointModel):
         mirrored = plane.reflect(points)
         mirrored_normals = normals - 2.0 * (normals @ plane.normal)[:, None] * plane.normal
         merged = np.concatenate([points, mirrored])
-        walls, wall_normals = wall_samples(view, merged, plane)
-        base = support_samples(merged)
+        footprint = closed_footprint(merged)
+        walls, wall_normals = wall_samples(view, footprint, plane)
+        base = support_samples(footprint)
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate([merged, walls, base])))
         cloud.normals = o3d.utility.Vector3dVector(np.concatenate(
             [normals, mirrored_normals, wall_normals, np.tile([0.0, 0.0, -1.0], (len(base), 1))]))
@@ -106,14 +107,21 @@ class MirrorCompleteModel(ViewpointModel):
         return piece.submesh([np.nonzero(inside(piece.triangles_center))[0]], append=True)
 
 
-def wall_samples(view: ViewInput, points: np.ndarray, plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray]:
+def closed_footprint(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The cloud's closed height map on the support plane, its grid origin and its cell size (SUPPORT_SPACING_CELLS
+    cells along the footprint's longest side)."""
+    spacing = float(np.ptp(points[:, :2], axis=0).max()) / SUPPORT_SPACING_CELLS
+    heights, origin = height_map(points, spacing)
+    return close_height_map(heights), origin, spacing
+
+
+def wall_samples(view: ViewInput, footprint_map: tuple[np.ndarray, np.ndarray, float],
+                 plane: MirrorPlane) -> tuple[np.ndarray, np.ndarray]:
     """Samples (and outward normals) of the sides that neither the view nor its mirror image shows: the closed
     footprint's edge, from the support plane up to the cloud's height there, kept where the camera's view and
     the mirrored camera's view are both blocked (a symmetric object hides the same from both). Without them
     Poisson balloons outward wherever the cloud has no sides, as under a can's lid seen from above."""
-    spacing = float(np.ptp(points[:, :2], axis=0).max()) / SUPPORT_SPACING_CELLS
-    heights, origin = height_map(points, spacing)
-    closed = close_height_map(heights)
+    closed, origin, spacing = footprint_map
     footprint = closed > 0
     edge = np.argwhere(footprint & ~binary_erosion(footprint))
     inside = distance_transform_edt(footprint) - distance_transform_edt(~footprint)  # signed distance, + inside
@@ -129,11 +137,10 @@ def wall_samples(view: ViewInput, points: np.ndarray, plane: MirrorPlane) -> tup
     return samples[hidden], np.column_stack([outward[cell], np.zeros(len(cell))])[hidden]
 
 
-def support_samples(points: np.ndarray) -> np.ndarray:
+def support_samples(footprint_map: tuple[np.ndarray, np.ndarray, float]) -> np.ndarray:
     """Samples of the support plane under the cloud: the centres of its closed footprint's cells at z = 0."""
-    spacing = float(np.ptp(points[:, :2], axis=0).max()) / SUPPORT_SPACING_CELLS
-    heights, origin = height_map(points, spacing)
-    centres = origin + (np.argwhere(close_height_map(heights) > 0) + 0.5) * spacing
+    closed, origin, spacing = footprint_map
+    centres = origin + (np.argwhere(closed > 0) + 0.5) * spacing
     return np.concatenate([centres, np.zeros((len(centres), 1))], axis=1)
 
 
