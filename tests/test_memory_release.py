@@ -29,6 +29,19 @@ def test_freed_heap_pages_go_back_to_the_os():
     assert all(len(b) == 4096 for b in kept)  # live memory is untouched
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="malloc_trim is glibc's; CI runs on Linux")
+def test_a_task_function_gives_back_what_it_freed_when_it_returns():
+    def churn() -> list[bytearray]:  # 160 MB allocated, 5 MB of it still live when it returns
+        blocks = [bytearray(4096) for _ in range(40_000)]
+        return blocks[::32]
+
+    release_free_memory()  # no free pages left for churn to reuse: each call grows the heap anew
+    before = _rss_mb()
+    kept = releasing_memory(churn)()
+    assert _rss_mb() - before < 60, "the wrapped function's freed pages stayed resident"
+    assert len(kept) == 1250
+
+
 def test_it_can_be_turned_off(monkeypatch):
     monkeypatch.setenv("SCOUT_RELEASE_MEMORY", "0")
     assert release_free_memory() is False
